@@ -1,16 +1,16 @@
-r"""The performance suite (issue 6): hedgedyn's engines against their peers, side by side.
+r"""The performance suite (issues 6, 11): hedgedyn's engines against their peers, side by side.
 
 ``python benchmarks/perf.py`` runs it; it measures in one run and writes a JSON and a markdown
 table:
 
 ``closed_loop``
-    Each Table 1 controller's 10 s closed loop on the coupled plant (1 ms sampling) with the
-    ``"sampled"`` engine (Python loop + IDAS) and the ``"rk4"`` engine of
-    :func:`hedgedyn.simulate` (the compiled loop with IDAS, and with RK4 in JIT-compiled C and
-    in CasADi's virtual machine); the PID loop with Pinocchio in the DAE
-    (:class:`hedgedyn.pinocchio_loop.PinocchioHydraulicArm`) and a plain SciPy baseline (a
-    Python loop over samples calling ``solve_ivp`` with a Pinocchio + NumPy right-hand side,
-    as a user would write it without this toolkit).
+    Each Table 1 controller's 10 s closed loop on the coupled plant (1 ms sampling) on every
+    engine of :func:`hedgedyn.simulate`: ``"sampled"`` (Python loop + IDAS), ``"rk4"`` (the
+    compiled loop with IDAS, and with RK4 in JIT-compiled C and in CasADi's virtual machine)
+    and ``"continuous"`` (the default: the law in the DAE, one IDAS call); the PID loop with
+    Pinocchio in the DAE (:class:`hedgedyn.pinocchio_loop.PinocchioHydraulicArm`) and a plain
+    SciPy baseline (a Python loop over samples calling ``solve_ivp`` with a Pinocchio + NumPy
+    right-hand side, as a user would write it without this toolkit).
 ``rigid``
     The rigid arm alone under PD control (10 s): our compiled RK4, a Python RK4 over
     Pinocchio's ``aba``, and roboticstoolbox-python's ``fdyn`` (optional; run in the
@@ -25,8 +25,11 @@ table:
 ``floor``
     The arithmetic floor of the compiled loop: model evaluations times the time of one.
 ``table1``
-    ``hedgedyn table1`` end to end in a fresh process, and the same table with the ``"rk4"``
-    engine, with the metrics of both checked against the closed-loop runs.
+    ``hedgedyn table1`` end to end in a fresh process (default engine), and the same table
+    with the ``"rk4"`` engine, with the metrics of both checked against the closed-loop runs.
+``sweep``
+    In-process sweep throughput of 10 s runs (:func:`hedgedyn.studies.sweep.run_one`) over the
+    nominal-plant perturbation families, every controller.
 
 Every timed result is checked before its time is reported (the check is in the table); a
 failed check raises :class:`BenchmarkError` and no time is reported for it. Times are the
@@ -66,6 +69,7 @@ from hedgedyn.anfis import Anfis, least_squares_consequents
 from hedgedyn.anfis.jang import example1_data
 from hedgedyn.control.fuzzy_pid import LABELS, FuzzyGainScheduler, fuzzy_pid_fis
 from hedgedyn.pinocchio_loop import PinocchioHydraulicArm
+from hedgedyn.studies import sweep
 
 __all__ = [
     "SECTIONS",
@@ -263,6 +267,14 @@ def scipy_loop(arm, ctrl, ref, x0, t_final: float, dt: float):
     return t, xs, nsteps, nfev[0]
 
 
+def _max_rel_metrics(a, b) -> float:
+    """Largest relative difference of the per-joint MAE and RMSE of run ``a`` from run ``b``."""
+    ma, mb = a.metrics(), b.metrics()
+    return float(
+        max(np.max(np.abs(ma.mae / mb.mae - 1.0)), np.max(np.abs(ma.rmse / mb.rmse - 1.0)))
+    )
+
+
 def bench_closed_loop(args, rows: list[Row], extra: dict[str, Any]) -> None:
     t0 = time.perf_counter()
     arm = hd.HydraulicArm.default()
@@ -340,7 +352,31 @@ def bench_closed_loop(args, rows: list[Row], extra: dict[str, Any]) -> None:
                     check=f"max|dq| vs IDAS {d:.1e} rad, MAE within {dm:.1e}",
                 )
             )
-        extra["runs"][name] = {"python_idas": py, "rk4": cr}
+        ct, times, mb = measure(
+            lambda c=ctrl: hd.simulate(arm, c, ref, t_final=T, x0=x0, engine="continuous"),
+            args.repeats,
+        )
+        d = _max_rel_metrics(ct, py)
+        require(
+            ct.success and d <= 0.01,
+            f"{name}: the continuous engine's MAE/RMSE differ from the sampled loop's by "
+            f"{d:.2e} (relative), more than the 1 % of issue 11",
+        )
+        extra.setdefault("continuous_vs_sampled_max_rel", {})[name] = d
+        rows.append(
+            Row(
+                "closed loop",
+                name,
+                "continuous (one IDAS call, default engine)",
+                times,
+                T,
+                counters={"idas_steps": int(ct.stats["nsteps"])},
+                peak_mb=mb,
+                check=f"MAE/RMSE within {d:.1e} (relative) of Python+IDAS (another loop: no "
+                "1 ms hold, exact error rate)",
+            )
+        )
+        extra["runs"][name] = {"python_idas": py, "rk4": cr, "continuous": ct}
 
     # Pinocchio in the loop and the SciPy baseline (PID; the plant's cost does not depend on
     # the controller), over a window scaled to 10 s.
@@ -992,14 +1028,14 @@ def bench_floor(args, rows: list[Row], extra: dict[str, Any]) -> None:
 
 
 # ------------------------------------------------------------------------------ table1
-def _table1_difference(path: Path, runs: dict[str, Any]) -> float:
+def _table1_difference(path: Path, runs: dict[str, Any], engine: str) -> float:
     """Largest relative MAE/RMSE difference of a ``hedgedyn table1 --json`` file from the
-    in-process ``"sampled"`` runs of the closed-loop section (every controller)."""
+    in-process runs of the closed-loop section on ``engine`` (every controller)."""
     metrics = json.loads(path.read_text())
     worst = 0.0
     for name in hd.paper.CONTROLLERS:
         require(name in metrics and "mae" in metrics[name], f"table1 has no {name} metrics")
-        m = runs[name]["python_idas"].metrics()
+        m = runs[name][engine].metrics()
         for key in ("mae", "rmse"):
             rel = np.abs(np.asarray(metrics[name][key], dtype=float) / getattr(m, key) - 1.0)
             worst = max(worst, float(np.nan_to_num(rel, nan=np.inf).max()))
@@ -1018,31 +1054,37 @@ def _time_table1(cmd: list[str], repeats: int) -> list[float]:
 
 
 def bench_table1(args, rows: list[Row], extra: dict[str, Any]) -> None:
-    """``hedgedyn table1`` in a fresh process with each engine, its JSON checked.
+    """``hedgedyn table1`` in a fresh process (importing included), its JSON checked.
 
     The table is run for the closed-loop section's simulated time, so that its metrics can be
-    checked against those runs: the default ``"sampled"`` engine must give the same numbers
-    (the same code), ``--engine rk4`` the same within 1e-3 (relative).
+    checked against those runs: the default engine (``"continuous"``) must give the numbers of
+    the in-process continuous runs (the same code, within 1e-6), ``--engine rk4`` those of the
+    sampled IDAS loop within 1e-3 (relative). One untimed run first fills the caches (tuned
+    gains, compiled libraries), as any second call of the command finds them.
     """
     runs = extra["runs"]
     base = [sys.executable, "-m", "hedgedyn", "table1", "--no-progress"]
     base += ["--t-final", repr(float(args.t_final))]
     with tempfile.TemporaryDirectory(prefix="hedgedyn_bench_") as tmp:
         out = Path(tmp) / "table1.json"
-        times = _time_table1([*base, "--json", str(out)], max(1, args.slow_repeats))
-        same = _table1_difference(out, runs)
+        _time_table1([*base, "--json", str(out)], 1)
+        times = _time_table1([*base, "--json", str(out)], max(1, args.repeats))
+        same = _table1_difference(out, runs, "continuous")
         require(same < 1e-6, f"hedgedyn table1 differs from the in-process runs by {same:.2e}")
+        vs = _table1_difference(out, runs, "python_idas")
         rows.append(
             Row(
                 "table1",
                 "hedgedyn table1 (fresh process)",
-                "Python loop + IDAS (table1, default engine)",
+                "continuous (table1, default engine)",
                 times,
-                check=f"exit status 0; MAE/RMSE within {same:.1e} (relative) of the closed loop",
+                check=f"exit status 0; MAE/RMSE within {same:.1e} of the in-process continuous "
+                f"runs, {vs:.1e} of the sampled loop (relative)",
             )
         )
+        _time_table1([*base, "--engine", "rk4", "--json", str(out)], 1)
         times = _time_table1([*base, "--engine", "rk4", "--json", str(out)], args.repeats)
-        worst = _table1_difference(out, runs)
+        worst = _table1_difference(out, runs, "python_idas")
     # The same bound as the docs and the rk4 engine's tests (measured ~9e-5 over 10 s).
     require(worst < 1e-3, f"rk4 Table 1 differs from IDAS by {worst:.2e} (relative)")
     extra["table1_compiled_vs_idas_max_rel"] = worst
@@ -1057,6 +1099,56 @@ def bench_table1(args, rows: list[Row], extra: dict[str, Any]) -> None:
     )
 
 
+#: Perturbation families whose runs keep the nominal plant (one compiled loop for all).
+SWEEP_FAMILIES = ("nominal", "side", "step", "sinusoid", "noise", "sensor", "offset")
+
+
+def bench_sweep(args, rows: list[Row], extra: dict[str, Any]) -> None:
+    """In-process sweep throughput (issue 11: >= 500 runs of 10 s per minute).
+
+    :func:`hedgedyn.studies.sweep.run_one` over a plan of every controller on the
+    nominal-plant families (the default ``"rk4"`` sweep engine, which has the sensor models),
+    after one warm pass (tuning and compiling are not counted). Checked first: every run
+    succeeds and the nominal family's runs give the closed-loop section's rk4 metrics (the
+    same code, within 1e-9 relative). The parameter family is reported separately (each of
+    its plants is a new DAE to compile).
+    """
+    specs = sweep.plan_sweep(
+        list(hd.paper.CONTROLLERS),
+        SWEEP_FAMILIES,
+        samples=args.sweep_samples,
+        t_final=args.t_final,
+    )
+    first = [sweep.run_one(s) for s in specs]  # warm: tuning, compiled loops
+    bad = [r["error"] for r in first if not r["success"]]
+    require(not bad, f"{len(bad)} sweep runs failed, e.g. {bad[:1]}")
+    runs = extra["runs"]
+    for r in first:
+        if r["family"] == "nominal":
+            m = runs[r["controller"]]["rk4"].metrics()
+            got = np.array([r[f"mae_{j + 1}"] for j in range(m.mae.size)])
+            d = float(np.max(np.abs(got / m.mae - 1.0)))
+            require(d < 1e-9, f"sweep nominal {r['controller']} differs by {d:.2e}")
+    times = []
+    for _ in range(max(1, args.slow_repeats)):
+        t0 = time.perf_counter()
+        for s in specs:
+            sweep.run_one(s)
+        times.append(time.perf_counter() - t0)
+    per_min = 60.0 * len(specs) / statistics.median(times)
+    extra["sweep_runs_per_minute"] = per_min
+    rows.append(
+        Row(
+            "sweep",
+            f"{len(specs)} runs of {args.t_final:g} s, {len(SWEEP_FAMILIES)} families",
+            "in-process, rk4 engine",
+            times,
+            counters={"runs": len(specs), "runs_per_minute": round(per_min)},
+            check="every run succeeded; nominal runs = the closed-loop rk4 runs (1e-9)",
+        )
+    )
+
+
 # ------------------------------------------------------------------------------ report
 SECTIONS: dict[str, Callable[..., None]] = {
     "closed_loop": bench_closed_loop,
@@ -1065,6 +1157,7 @@ SECTIONS: dict[str, Callable[..., None]] = {
     "anfis": bench_anfis,
     "floor": bench_floor,
     "table1": bench_table1,
+    "sweep": bench_sweep,
 }
 
 
@@ -1173,7 +1266,7 @@ def _find(rows: list[Row], section: str, engine_start: str, case: str | None = N
 
 
 def targets(rows: list[Row], extra: dict[str, Any]) -> list[str]:
-    """Each target of issue 6 with the measured figure and whether it is met."""
+    """Each target of issues 6 and 11 with the measured figure and whether it is met."""
     out = []
 
     def verdict(ok: bool) -> str:
@@ -1208,6 +1301,33 @@ def targets(rows: list[Row], extra: dict[str, Any]) -> list[str]:
         out.append(
             f"hedgedyn table1 <= 2 s, {r.engine}: {_fmt_t(r.wall)} -> {verdict(r.wall <= 2)}"
         )
+    # issue 11: the default engine
+    cont = _find(rows, "closed loop", "continuous")
+    if cont:
+        limit = {r.case: (0.03 if r.case == "PID" else 0.05) for r in cont}
+        out.append(
+            "10 s Table 1 loop on the default engine <= 50 ms (PID <= 30 ms): "
+            + ", ".join(f"{r.case} {_fmt_t(r.wall)}" for r in cont)
+            + f" -> {verdict(all(r.wall <= limit[r.case] for r in cont))}"
+        )
+    agree = extra.get("continuous_vs_sampled_max_rel")
+    if agree:
+        worst = max(agree.values())
+        out.append(
+            "engines agree: every Table 1 MAE/RMSE of the default engine within 1 % of the "
+            f"sampled IDAS loop: largest {100 * worst:.2f} % -> {verdict(worst <= 0.01)}"
+        )
+    for r in _find(rows, "table1", "continuous"):
+        out.append(
+            f"hedgedyn table1 end to end <= 1.5 s (default engine, fresh process): "
+            f"{_fmt_t(r.wall)} -> {verdict(r.wall <= 1.5)}"
+        )
+    if "sweep_runs_per_minute" in extra:
+        rate = extra["sweep_runs_per_minute"]
+        out.append(
+            f"sweep of 10 s runs >= 500 runs/min in-process: {rate:.0f} runs/min -> "
+            f"{verdict(rate >= 500)}"
+        )
     fz = {r.engine + " / " + r.case: r for r in rows if r.section == "fuzzy"}
     sk = [r for k, r in fz.items() if k.startswith("scikit-fuzzy")]
     for k, r in fz.items():
@@ -1231,7 +1351,7 @@ def run_suite(args: argparse.Namespace) -> tuple[list[Row], dict[str, Any]]:
     rows: list[Row] = []
     extra: dict[str, Any] = {}
     order = [s for s in SECTIONS if s in args.sections]
-    if ("floor" in order or "table1" in order) and "closed_loop" not in order:
+    if any(n in order for n in ("floor", "table1", "sweep")) and "closed_loop" not in order:
         order.insert(0, "closed_loop")
     for name in order:
         t0 = time.perf_counter()
@@ -1254,6 +1374,9 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
         "--slow-repeats", type=int, default=3, help="timed runs of cases slower than ~1 s"
     )
     parser.add_argument("--t-final", type=float, default=T_FINAL, help="simulated time, s")
+    parser.add_argument(
+        "--sweep-samples", type=int, default=2, help="scenarios per family of the sweep section"
+    )
     parser.add_argument(
         "--pinocchio-window",
         type=float,

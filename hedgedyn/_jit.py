@@ -31,6 +31,7 @@ __all__ = [
     "compile_function",
     "evaluate_dense",
     "jit_cache_dir",
+    "map_rows",
     "scratch_dir",
 ]
 
@@ -86,8 +87,8 @@ def jit_cache_dir() -> Path:
 
     ``$HEDGEDYN_JIT_CACHE`` if set, else ``$XDG_CACHE_HOME/hedgedyn/jit`` (by default
     ``~/.cache/hedgedyn/jit``); the process's JIT scratch directory if that is not writable.
-    Libraries are named by a hash of their C source, the flags and the compiler, so a stale
-    entry is never used and the directory can be deleted at any time.
+    Libraries are named by a hash of their serialised Function, the flags and the compiler, so
+    a stale entry is never used and the directory can be deleted at any time.
     """
     env = os.environ.get("HEDGEDYN_JIT_CACHE")
     if env:
@@ -112,13 +113,26 @@ def _compiler() -> str:
     return cc
 
 
+def _identity(fn: ca.Function) -> str:
+    """What names ``fn`` in the cache: CasADi's serialisation of it (its whole graph and
+    constants; about 8x cheaper than generating its C source, which for the ANFIS-PID loop's
+    lookup tables is 8.5 MB and 0.23 s), or the C source if it cannot be serialised."""
+    try:
+        return "serialized:" + fn.serialize()
+    except RuntimeError:
+        gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+        gen.add(fn)
+        return "source:" + gen.dump()
+
+
 def compile_function(
     fn: ca.Function, *, flags: tuple[str, ...] = JIT_FLAGS, with_jacobian: bool = False
 ) -> ca.Function:
     """``fn`` generated to C, compiled once and loaded as a :func:`casadi.external`.
 
     The shared library is cached in :func:`jit_cache_dir` under a SHA-256 hash of the
-    generated source, the flags, the compiler and the CasADi version: the same Function built
+    Function's serialisation (its graph and constants), the flags, the compiler and the CasADi
+    version (the C source is generated only on a miss): the same Function built
     again (in this or a later process) is loaded without recompiling. Sources and compiler
     temporaries go to :func:`hedgedyn._jit.scratch_dir`, never to the working directory.
 
@@ -145,21 +159,29 @@ def compile_function(
         If there is no C compiler or it fails (with its message).
     """
     name = fn.name()
-    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-    gen.add(fn)
-    if with_jacobian:
-        gen.add(fn.jacobian())
-    source = gen.dump()
     cc = _compiler()
     digest = hashlib.sha256(
         "\n".join(
-            [source, " ".join(flags), cc, ca.__version__, platform.machine(), platform.system()]
+            [
+                _identity(fn),
+                f"with_jacobian={bool(with_jacobian)}",
+                " ".join(flags),
+                cc,
+                ca.__version__,
+                platform.machine(),
+                platform.system(),
+            ]
         ).encode()
     ).hexdigest()[:20]
     if digest in _LOADED:
         return _LOADED[digest]
     lib = jit_cache_dir() / f"{name}_{digest}.so"
     if not lib.exists():
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        gen.add(fn)
+        if with_jacobian:
+            gen.add(fn.jacobian())
+        source = gen.dump()
         with scratch_dir() as tmp:
             src = Path(tmp) / f"{name}_{digest}.c"
             src.write_text(source)
@@ -251,3 +273,96 @@ def evaluate_dense(
             f"{fn.name()} failed: {st.get('return_status', 'return code ' + str(buf.ret()))}"
         )
     return tuple(outs)
+
+
+#: Rows per call of the compiled chunk of :func:`map_rows` (the last chunk is padded).
+ROW_CHUNK = 512
+
+_ROW_MAPS: dict[tuple[int, tuple[int, ...], bool], tuple[ca.Function, ca.Function]] = {}
+
+
+def _row_chunk(fn: ca.Function, shared: tuple[int, ...], jit: bool) -> ca.Function:
+    """``fn`` mapped over :data:`ROW_CHUNK` rows (inputs ``shared`` not mapped), compiled to C
+    with ``jit`` (one library per Function, whatever the number of rows), built once."""
+    key = (id(fn), shared, jit)
+    hit = _ROW_MAPS.get(key)
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    chunk = fn.map(f"{fn.name()}_rows", "serial", ROW_CHUNK, list(shared), [])
+    if jit:
+        chunk = compile_function(chunk)
+    if len(_ROW_MAPS) >= 64:
+        _ROW_MAPS.pop(next(iter(_ROW_MAPS)))
+    _ROW_MAPS[key] = (fn, chunk)
+    return chunk
+
+
+def map_rows(
+    fn: ca.Function, *args: np.ndarray, shared: tuple[int, ...] = (), jit: bool = True
+) -> list[np.ndarray]:
+    """Evaluate ``fn`` at every row of its arguments, in compiled chunks.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        Dense column-vector inputs and outputs.
+    *args : numpy.ndarray
+        Per input ``i``, shape ``(N, fn.numel_in(i))`` (row ``k`` is the ``k``-th evaluation),
+        or for ``i`` in ``shared`` the one value of that input for every row.
+    shared : tuple of int
+        Inputs that are the same for every row (e.g. a controller's parameters).
+    jit : bool
+        Evaluate chunks of :data:`ROW_CHUNK` rows by ``fn`` mapped and compiled to C
+        (:func:`compile_function`, cached on disk: one library per Function, whatever ``N``);
+        otherwise by the same map in CasADi's virtual machine. Compiled, a 111-instruction
+        Function costs about 40 ns per row against 390 ns in the virtual machine mapped over
+        all rows, and 160 ns for a compiled Function mapped by the virtual machine.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per output ``j``, shape ``(N, fn.numel_out(j))``, C-ordered.
+    """
+    shared = tuple(int(i) for i in shared)
+    N = next(
+        (a.shape[0] for i, a in enumerate(args) if i not in shared),
+        0,
+    )
+    outs = [np.empty((N, fn.numel_out(j))) for j in range(fn.n_out())]
+    if N == 0:
+        return outs
+    chunk = _row_chunk(fn, shared, jit)
+    buf, trigger = chunk.buffer()
+    ins = []
+    for i, a in enumerate(args):
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+        want = (fn.numel_in(i),) if i in shared else (N, fn.numel_in(i))
+        if arr.size != int(np.prod(want)):
+            raise InputError(f"input {i} of {fn.name()} needs shape {want}, got {np.shape(a)}")
+        ins.append(arr.reshape(want))
+    pad_in = [
+        None if i in shared else np.empty((ROW_CHUNK, a.shape[1])) for i, a in enumerate(ins)
+    ]
+    pad_out = [np.empty((ROW_CHUNK, o.shape[1])) for o in outs]
+    for i in shared:
+        buf.set_arg(i, memoryview(ins[i]))
+    for s in range(0, N, ROW_CHUNK):
+        e = min(s + ROW_CHUNK, N)
+        full = e - s == ROW_CHUNK
+        for i, a in enumerate(ins):
+            if i in shared:
+                continue
+            if full:
+                buf.set_arg(i, memoryview(a[s:e]))
+            else:  # the last rows, padded with copies of the last one
+                p = pad_in[i]
+                p[: e - s] = a[s:e]
+                p[e - s :] = a[e - 1]
+                buf.set_arg(i, memoryview(p))
+        for j, o in enumerate(outs):
+            buf.set_res(j, memoryview(o[s:e] if full else pad_out[j]))
+        trigger()
+        if not full:
+            for j, o in enumerate(outs):
+                o[s:e] = pad_out[j][: e - s]
+    return outs

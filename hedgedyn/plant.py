@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hedgedyn._jit import c_compiler, scratch_dir
+from hedgedyn._jit import c_compiler, map_rows, scratch_dir
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import InputError, InputTypeError, PhysicsError, SimulationError
 from hedgedyn.hydraulic import Actuator, ActuatorSet, CylinderModel
@@ -85,7 +85,9 @@ class IdasOptions:
     atol_torque: float = 1e-4
     """Absolute tolerance of the pressure torques (N m)."""
     atol_acceleration: float = 1e-5
-    """Absolute tolerance of the algebraic joint accelerations (rad/s^2)."""
+    """Absolute tolerance of the algebraic joint accelerations (rad/s^2). The ``"continuous"``
+    engine's default is looser, 1e-3 (:data:`hedgedyn.simulation.continuous.DEFAULT_OPTIONS`,
+    where the reason is measured)."""
     atol_pressure: float = 1.0
     r"""Absolute tolerance of the chamber pressures (Pa) of the two-chamber model, 1 Pa on a
     1-16 MPa scale, the torque tolerance's 1e-4 N m times :math:`1/(|J|A) \approx 4000` 1/m^3."""
@@ -568,7 +570,6 @@ class HydraulicArm:
             ["x", "u"],
             ["tau", "p_load", "pressures", "flows"],
         )
-        self._maps: dict[tuple[str, int], ca.Function] = {}
 
     def _pressures(self, q: ca.SX, h: ca.SX) -> ca.SX:
         """Load pressures (n) or chamber pressures (2n) of the hydraulic states (SX)."""
@@ -607,7 +608,7 @@ class HydraulicArm:
         if self.actuators.n_hydraulic_states == 1:
             return xs[..., : self.n_outputs].copy()
         rows = np.atleast_2d(xs)
-        (tau,) = self._rowwise("tau", self._tau_fn, rows)
+        (tau,) = self._rowwise(self._tau_fn, rows)
         y = np.hstack([rows[:, : 2 * self.n_joints], tau])
         return y.reshape(*xs.shape[:-1], self.n_outputs)
 
@@ -732,7 +733,7 @@ class HydraulicArm:
                 raise InputError(
                     f"u must be finite with shape ({rows}, {n}) or ({n},), got {np.shape(u)}"
                 )
-        tau, p_load, pres, flows = self._rowwise("signals", self._signals_fn, xs, us)
+        tau, p_load, pres, flows = self._rowwise(self._signals_fn, xs, us)
         out = {"q": xs[:, :n].copy(), "qd": xs[:, n : 2 * n].copy(), "tau": tau, "p_load": p_load}
         two = self.actuators.n_hydraulic_states == 2
         if two:
@@ -744,32 +745,14 @@ class HydraulicArm:
                 out["flow_load"] = flows
         return out
 
-    def _rowwise(
-        self, key: str, fn: ca.Function, *rows: NDArray[np.float64]
-    ) -> list[NDArray[np.float64]]:
-        """Evaluate ``fn`` on every row of ``rows`` (each ``(N, size_in)``) in one mapped call.
+    def _rowwise(self, fn: ca.Function, *rows: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """Evaluate ``fn`` on every row of ``rows`` (each ``(N, size_in)``).
 
-        CasADi's zero-copy buffers: a C-ordered ``(N, k)`` array is the column-major ``(k, N)``
-        matrix the map reads, so no conversion to ``DM`` is made (that conversion costs about
-        50x the evaluation for 10,001 samples).
+        :func:`hedgedyn._jit.map_rows`: compiled chunks of rows when a C compiler is present
+        (one library per Function, cached on disk), CasADi's virtual machine otherwise; the
+        same numbers either way.
         """
-        N = rows[0].shape[0]
-        if N == 0:
-            return [np.empty((0, fn.size1_out(i))) for i in range(fn.n_out())]
-        mkey = (key, N)
-        if mkey not in self._maps:
-            if len(self._maps) >= 8:
-                self._maps.pop(next(iter(self._maps)))
-            self._maps[mkey] = fn.map(N)
-        buf, trigger = self._maps[mkey].buffer()
-        args = [np.ascontiguousarray(r, dtype=np.float64) for r in rows]
-        outs = [np.empty((N, fn.size1_out(i))) for i in range(fn.n_out())]
-        for i, a in enumerate(args):
-            buf.set_arg(i, memoryview(a))
-        for i, o in enumerate(outs):
-            buf.set_res(i, memoryview(o))
-        trigger()
-        return outs
+        return map_rows(fn, *rows, jit=c_compiler() is not None)
 
     # ------------------------------------------------------------------ physics
     @property
@@ -817,7 +800,7 @@ class HydraulicArm:
         if not (np.isfinite(margin) and margin >= 0):
             raise InputError(f"margin must be a non-negative pressure in Pa, got {margin!r}")
         n = self.n_joints
-        (pres,) = self._rowwise("pressures", self._pressure_fn, xs)
+        (pres,) = self._rowwise(self._pressure_fn, xs)
         lo, hi = self.pressure_bounds
         bad_p = (pres < lo - margin) | (pres > hi + margin)
         q = xs[:, :n]

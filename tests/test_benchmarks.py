@@ -101,6 +101,29 @@ def test_report_and_targets() -> None:
     assert md.count("\n| closed loop |") == 3 and "(from 0.1 s, scaled)" in md
 
 
+def test_issue11_targets() -> None:
+    rows = [
+        _row("continuous (one IDAS call, default engine)", 0.025, simulated_s=10.0),
+        _row("continuous (one IDAS call, default engine)", 0.049, case="FPID", simulated_s=10.0),
+        bench.Row("table1", "fresh process", "continuous (table1, default engine)", [1.6]),
+    ]
+    extra = {
+        "continuous_vs_sampled_max_rel": {"PID": 0.0015, "FPID": 0.002},
+        "sweep_runs_per_minute": 900.0,
+    }
+    t = bench.targets(rows, extra)
+    loop = next(x for x in t if x.startswith("10 s Table 1 loop on the default engine"))
+    assert "PID 25.0 ms" in loop and "FPID 49.0 ms" in loop and loop.endswith("**met**")
+    agree = next(x for x in t if x.startswith("engines agree"))
+    assert "0.20 %" in agree and agree.endswith("**met**")
+    end = next(x for x in t if x.startswith("hedgedyn table1 end to end <= 1.5 s"))
+    assert end.endswith("**not met**")
+    assert any(x.startswith("sweep") and x.endswith("**met**") for x in t)
+    # PID's own bound is 30 ms: 31 ms fails although it is under 50 ms
+    slow = [_row("continuous (one IDAS call, default engine)", 0.031, simulated_s=10.0)]
+    assert bench.targets(slow, {})[-1].endswith("**not met**")
+
+
 def test_bench_command_writes_json_and_markdown(tmp_path, monkeypatch) -> None:
     parser = argparse.ArgumentParser()
     bench.add_bench_arguments(parser)

@@ -18,7 +18,7 @@ import warnings
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.interpolate import RectBivariateSpline, RegularGridInterpolator
+from scipy.interpolate import BSpline, RectBivariateSpline, RegularGridInterpolator
 
 from hedgedyn._jit import c_compiler, compile_function
 from hedgedyn.control.fuzzy_pid import fuzzy_pid_fis
@@ -28,8 +28,10 @@ from hedgedyn.fuzzy.lookup import (
     MAX_LOOKUP_POINTS,
     FisFunction,
     FisLookup,
+    collocation_matrix,
     default_points,
     not_a_knot,
+    tabulate,
 )
 
 MF = MembershipFunction
@@ -181,6 +183,22 @@ def sugeno3() -> Fis:
     return Fis("three", "sugeno", ins, (out,), rules)
 
 
+@pytest.mark.parametrize("n", [4, 5, 7, 97])
+def test_collocation_matrix_is_scipys_design_matrix(n: int) -> None:
+    """The basis the fit inverts (CasADi's B-spline) against SciPy's, ends included."""
+    x = np.linspace(-3.0, 2.0, n)
+    knots = not_a_knot(x)
+    A = collocation_matrix(x, knots)
+    ref = BSpline.design_matrix(x, knots, 3).toarray()
+    assert A.shape == (n, n)
+    np.testing.assert_allclose(A, ref, rtol=0, atol=1e-15)
+    # between the nodes too (not only where the fit evaluates it)
+    mid = 0.5 * (x[1:] + x[:-1])
+    np.testing.assert_allclose(
+        collocation_matrix(mid, knots), BSpline.design_matrix(mid, knots, 3).toarray(), atol=1e-15
+    )
+
+
 def test_three_inputs_match_casadis_own_bspline_fit() -> None:
     """The separable fit gives the spline that CasADi's one-big-solve interpolant gives."""
     fis = sugeno3()
@@ -328,3 +346,55 @@ def test_no_rule_fired_regions_hold_evaluates_midpoint() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoRuleFiredWarning)
         assert float(lut(6.0)) == gap.evaluate([6.0])[0] == 5.0  # MATLAB: the midpoint
+
+
+def _smooth(rows: np.ndarray) -> np.ndarray:
+    x, y = rows[:, 0], rows[:, 1]
+    return np.column_stack([np.sin(x) * np.cos(2 * y), np.exp(0.3 * x) - y**2, x * y])
+
+
+def test_tabulate_interpolates_a_smooth_function_to_the_cubic_rate() -> None:
+    # A cubic spline's error on a smooth function falls as h^4: 41 -> 81 points per input
+    # divides it by about 16. The analytic function is the oracle, off the nodes.
+    X = np.random.default_rng(7).uniform([-2.0, -1.0], [2.0, 1.0], (2000, 2))
+    errors = []
+    for n in (41, 81):
+        f, table = tabulate(_smooth, [-2.0, -1.0], [2.0, 1.0], (n, n), name="smooth")
+        assert table.points == (n, n) and f.name() == "smooth"
+        errors.append(np.abs(_eval(f, X) - _smooth(X)).max(axis=0))
+    assert np.all(errors[0] < 1e-5)
+    assert np.all(errors[1][:2] < errors[0][:2] / 10)  # x*y is exact for both
+    np.testing.assert_allclose(errors[1][2], 0.0, atol=1e-12)
+
+
+def test_tabulate_outputs_share_one_spline_and_equal_separate_tables() -> None:
+    both, _ = tabulate(_smooth, [-2.0, -1.0], [2.0, 1.0], (9, 7))
+    X = np.random.default_rng(8).uniform([-2.0, -1.0], [2.0, 1.0], (300, 2))
+    for k in range(3):
+        one, _ = tabulate(lambda r, k=k: _smooth(r)[:, k], [-2.0, -1.0], [2.0, 1.0], (9, 7))
+        np.testing.assert_allclose(_eval(both, X)[:, k], _eval(one, X)[:, 0], atol=1e-13)
+    # inputs saturate to the box; a non-finite input gives NaN, never a number (which the
+    # virtual machine's regularity check turns into an error)
+    out = np.asarray(both(ca.DM([5.0, -9.0]))).ravel()
+    np.testing.assert_allclose(out, _smooth(np.array([[2.0, -1.0]]))[0], atol=1e-12)
+    with pytest.raises(RuntimeError, match="nan detected"):
+        both(ca.DM([np.nan, 0.0]))
+
+
+@pytest.mark.parametrize(
+    ("evaluate", "lower", "upper", "points", "match"),
+    [
+        (_smooth, [0.0, 0.0], [1.0, 0.0], (5, 5), "lower < upper"),
+        (_smooth, [0.0, np.nan], [1.0, 1.0], (5, 5), "lower < upper"),
+        (_smooth, [0.0], [1.0, 1.0], (5, 5), "one entry per input"),
+        (_smooth, [0.0, 0.0], [1.0, 1.0], (3, 5), "at least 4 points"),
+        (lambda r: _smooth(r)[:-1], [0.0, 0.0], [1.0, 1.0], (5, 5), "evaluate must return"),
+        (lambda r: _smooth(r) / 0.0, [0.0, 0.0], [1.0, 1.0], (5, 5), "non-finite values"),
+        (_smooth, [0.0, 0.0], [1.0, 1.0], (3000, 3000), "MAX_LOOKUP_POINTS"),
+    ],
+)
+def test_tabulate_refuses_bad_input(evaluate, lower, upper, points, match) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the division by zero above
+        with pytest.raises(InputError, match=match):
+            tabulate(evaluate, lower, upper, points)

@@ -17,7 +17,14 @@ import numpy as np
 import pytest
 from conftest import raises
 
-from hedgedyn._jit import JIT_FLAGS, c_compiler, compile_function, jit_cache_dir
+from hedgedyn._jit import (
+    JIT_FLAGS,
+    ROW_CHUNK,
+    c_compiler,
+    compile_function,
+    jit_cache_dir,
+    map_rows,
+)
 
 needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler")
 
@@ -80,6 +87,9 @@ def test_compile_function_caches_by_source_and_leaves_cwd_clean(tmp_path, monkey
     # Other flags are another library too.
     compile_function(f, flags=tuple(fl for fl in JIT_FLAGS if fl != "-O3"))
     assert len(list(cache.glob("cache_probe_*.so"))) == 3
+    # So is the same Function with its Jacobian in the library.
+    compile_function(f, with_jacobian=True)
+    assert len(list(cache.glob("cache_probe_*.so"))) == 4
 
 
 def test_no_compiler_raises_a_compiler_error(tmp_path, monkeypatch) -> None:
@@ -105,3 +115,31 @@ def test_cache_dir_from_xdg(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert jit_cache_dir() == tmp_path / "hedgedyn" / "jit"
     assert (tmp_path / "hedgedyn" / "jit").is_dir()
+
+
+def _rows_probe() -> ca.Function:
+    x, y, p = ca.SX.sym("x", 3), ca.SX.sym("y"), ca.SX.sym("p", 2)
+    out = ca.vertcat(ca.sin(x) * p[0] + y, p[1] * ca.sum1(x))
+    return ca.Function("rows_probe", [x, y, p], [out, x[0] * y, ca.SX(0, 1)])
+
+
+@pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_cc), False])
+@pytest.mark.parametrize("n", [0, 1, ROW_CHUNK - 1, ROW_CHUNK, ROW_CHUNK + 1, 3 * ROW_CHUNK + 7])
+def test_map_rows_against_numpy(tmp_path, monkeypatch, jit: bool, n: int) -> None:
+    # Chunks, the padded last chunk and a shared input against the formula in NumPy.
+    monkeypatch.setenv("HEDGEDYN_JIT_CACHE", str(tmp_path))
+    rng = np.random.default_rng(n)
+    X, Y, P = rng.normal(size=(n, 3)), rng.normal(size=(n, 1)), np.array([2.0, -3.0])
+    a, b, empty = map_rows(_rows_probe(), X, Y, P, shared=(2,), jit=jit)
+    assert a.shape == (n, 4) and b.shape == (n, 1) and empty.shape == (n, 0)
+    expect = np.column_stack([np.sin(X) * P[0] + Y, P[1] * X.sum(axis=1)])
+    np.testing.assert_allclose(a, expect, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(b[:, 0], X[:, 0] * Y[:, 0], rtol=1e-14, atol=1e-14)
+
+
+def test_map_rows_refuses_wrong_shapes() -> None:
+    X, Y = np.zeros((5, 3)), np.zeros((4, 1))
+    with raises(ValueError, match="input 1 of rows_probe needs shape"):
+        map_rows(_rows_probe(), X, Y, np.zeros(2), shared=(2,), jit=False)
+    with raises(ValueError, match="input 2 of rows_probe needs shape"):
+        map_rows(_rows_probe(), X, np.zeros((5, 1)), np.zeros(3), shared=(2,), jit=False)

@@ -11,11 +11,11 @@ down to a small triangular problem for large ones.
 
 from __future__ import annotations
 
-from typing import Protocol
+import functools
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from hedgedyn.anfis.arrays import as_finite_matrix, as_finite_vector
 from hedgedyn.anfis.layers import Structure
@@ -23,9 +23,15 @@ from hedgedyn.errors import NumericalError
 
 __all__ = ["ParametrisedNetwork", "least_squares_consequents", "lstsq", "solve_consequents"]
 
-_gelsy, _gelsy_lwork, _geqrf = lapack.get_lapack_funcs(
-    ("gelsy", "gelsy_lwork", "geqrf"), (np.zeros(1),)
-)
+
+@functools.cache
+def _lapack() -> tuple[Any, Any, Any]:
+    """LAPACK's ``dgelsy``, its workspace query and ``dgeqrf`` (SciPy's wrappers), loaded on
+    first use so that ``import hedgedyn`` does not import ``scipy.linalg``."""
+    from scipy.linalg import lapack
+
+    return tuple(lapack.get_lapack_funcs(("gelsy", "gelsy_lwork", "geqrf"), (np.zeros(1),)))
+
 
 #: Rows x columns of one TSQR block (float64 elements, ~1.5 MB). Assumed: sized to stay in
 #: a core's L2 cache; on the development machine 10k x 148 took 38 ms in blocks of ~1300
@@ -86,14 +92,14 @@ def lstsq(
     cond = np.finfo(np.float64).eps if rcond is None else float(rcond)
     key = (m, n)
     if key not in _GELSY_LWORK:
-        work, info = _gelsy_lwork(m, n, 1, cond)
+        work, info = _lapack()[1](m, n, 1, cond)
         if info != 0:
             raise NumericalError(f"dgelsy workspace query failed (info={info})")
         _GELSY_LWORK[key] = int(work)
     b = np.zeros(max(m, n))
     b[:m] = y
     jpvt = np.zeros(n, dtype=np.int32)
-    _, x, _, _, info = _gelsy(A, b, jpvt, cond, _GELSY_LWORK[key], True, True)
+    _, x, _, _, info = _lapack()[0](A, b, jpvt, cond, _GELSY_LWORK[key], True, True)
     if info != 0:
         raise NumericalError(f"least-squares step failed: dgelsy info={info}")
     return x[:n]
@@ -140,7 +146,7 @@ def solve_consequents(
     tri = []
     for s in range(0, n_samples, rows):
         block = structure.design_matrix(X[s : s + rows], wbar[s : s + rows], y[s : s + rows])
-        qr, _, _, info = _geqrf(block, lwork=lwork, overwrite_a=True)
+        qr, _, _, info = _lapack()[2](block, lwork=lwork, overwrite_a=True)
         if info != 0:
             raise NumericalError(f"least-squares step failed: dgeqrf info={info}")
         tri.append(np.triu(qr[: n + 1]))
@@ -148,7 +154,7 @@ def solve_consequents(
     while S.shape[0] > n + 1:
         parts = []
         for s in range(0, S.shape[0], rows):
-            qr, _, _, info = _geqrf(
+            qr, _, _, info = _lapack()[2](
                 np.asfortranarray(S[s : s + rows]), lwork=lwork, overwrite_a=True
             )
             if info != 0:

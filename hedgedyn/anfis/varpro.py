@@ -35,16 +35,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import qr, solve_triangular
-from scipy.optimize import least_squares
 
 from hedgedyn.anfis.layers import Structure
 from hedgedyn.errors import InputError, NumericalError
 
 __all__ = ["ProjectedProblem", "ProjectionFit", "fit_projection"]
+
+
+def least_squares(*args: Any, **kwargs: Any) -> Any:
+    """:func:`scipy.optimize.least_squares`, imported on first use (``scipy.optimize`` costs
+    0.2 s, which ``import hedgedyn`` should not pay for a fit it may never run)."""
+    from scipy.optimize import least_squares as solve
+
+    return solve(*args, **kwargs)
 
 
 #: Solver settings, tried in turn: SciPy's dense trust-region step uses LAPACK ``dgesdd``,
@@ -182,6 +189,8 @@ class ProjectedProblem:
 
     def evaluate(self, z: NDArray[np.float64]) -> _Evaluation:
         """Forward pass, factorisation of A, least-squares consequents and residual at ``z``."""
+        from scipy.linalg import qr, solve_triangular  # here: ``import hedgedyn`` stays fast
+
         key = z.tobytes()
         if self._last is not None and self._last[0] == key:
             return self._last[1]

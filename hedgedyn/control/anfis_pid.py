@@ -68,6 +68,7 @@ from hedgedyn.control.fuzzy_pid import (
 from hedgedyn.control.tuning import max_sensitivity
 from hedgedyn.errors import DataNotFoundError, InputError, InputTypeError
 from hedgedyn.fuzzy import write_fis
+from hedgedyn.fuzzy.lookup import DEFAULT_LOOKUP_POINTS, tabulate
 
 __all__ = [
     "OUTPUTS",
@@ -719,11 +720,14 @@ class AnfisGainSchedule:
         Parameters
         ----------
         lookup : bool or int
-            Evaluate each network by its lookup table instead (the network as a Sugeno
-            :meth:`~hedgedyn.anfis.Anfis.to_fis`, then :meth:`hedgedyn.fuzzy.Fis.to_lookup`:
-            a B-spline on a grid over E x EC; an int gives its points per input, True the
-            default 97). It makes the ``"continuous"`` engine's ANFIS-PID several times
-            cheaper; its error is measured in ``docs/theory/performance.rst``.
+            Evaluate the networks by lookup tables instead: per joint one cubic B-spline on a
+            grid over E x EC holding its three networks' outputs
+            (:func:`hedgedyn.fuzzy.lookup.tabulate` of :meth:`~hedgedyn.anfis.Anfis.predict`;
+            an int gives the points per input, True the default 97). It makes the
+            ``"continuous"`` engine's ANFIS-PID several times cheaper; its error against the
+            exact schedule is tested (``tests/test_paper_controllers.py``: within 1 % of each
+            increment's spread) and its effect on Table 1 measured in
+            ``docs/theory/performance.rst``.
         """
         if lookup is not False:
             return self._lookup_function(lookup)
@@ -751,25 +755,35 @@ class AnfisGainSchedule:
             not isinstance(lookup, (int, np.integer)) or lookup < 4
         ):
             raise InputError(f"lookup must be a bool or >= 4 points per input, got {lookup!r}")
-        points = None if lookup is True else int(lookup)
+        points = DEFAULT_LOOKUP_POINTS if lookup is True else int(lookup)
         if points in self._lookups:
             return self._lookups[points]
         n = self.n_joints
         e, ec = ca.SX.sym("e", n), ca.SX.sym("ec", n)
-        tables: dict[int, ca.Function] = {}  # shared networks (expert source): one table
-        rows = []
-        for k in range(3):
-            row = []
-            for j in range(n):
-                net = self._networks[k][j]
-                if id(net) not in tables:
-                    tables[id(net)] = net.to_fis(name=f"{OUTPUTS[k]}_{j + 1}").to_lookup(points)
-                E = ca.fmin(ca.fmax(self.ke[j] * e[j], self._lower_in[0]), self._upper_in[0])
-                EC = ca.fmin(ca.fmax(self.kec[j] * ec[j], self._lower_in[1]), self._upper_in[1])
-                out = tables[id(net)](ca.vertcat(E, EC))
-                row.append(ca.fmin(ca.fmax(out, self._lo[k, j]), self._hi[k, j]))
-            rows.append(ca.horzcat(*row))
-        fn = ca.Function("anfis_pid_lookup", [e, ec], [ca.vertcat(*rows)], ["e", "ec"], ["dk"])
+        # One table per joint holding its three networks (one B-spline evaluation for the
+        # three increments); joints with the same networks (expert source) share it.
+        tables: dict[tuple[int, ...], ca.Function] = {}
+        cols = []
+        for j in range(n):
+            nets = tuple(self._networks[k][j] for k in range(3))
+            key = tuple(id(net) for net in nets)
+            if key not in tables:
+
+                def exact(rows: NDArray[np.float64], nets: tuple[Anfis, ...] = nets) -> Any:
+                    return np.column_stack([net.predict(rows) for net in nets])
+
+                tables[key], _ = tabulate(
+                    exact,
+                    self._lower_in,
+                    self._upper_in,
+                    (points, points),
+                    name=f"anfis_pid_table_{len(tables) + 1}",
+                )
+            E = ca.fmin(ca.fmax(self.ke[j] * e[j], self._lower_in[0]), self._upper_in[0])
+            EC = ca.fmin(ca.fmax(self.kec[j] * ec[j], self._lower_in[1]), self._upper_in[1])
+            out = tables[key](ca.vertcat(E, EC))
+            cols.append(ca.fmin(ca.fmax(out, ca.DM(self._lo[:, j])), ca.DM(self._hi[:, j])))
+        fn = ca.Function("anfis_pid_lookup", [e, ec], [ca.horzcat(*cols)], ["e", "ec"], ["dk"])
         self._lookups[points] = fn
         return fn
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -50,9 +50,11 @@ __all__ = [
     "LookupAccuracy",
     "LookupTable",
     "build_lookup",
+    "collocation_matrix",
     "default_points",
     "finite_guard",
     "not_a_knot",
+    "tabulate",
 ]
 
 #: Grid points per input of :meth:`hedgedyn.fuzzy.Fis.to_lookup` for systems of one or two
@@ -428,6 +430,22 @@ def not_a_knot(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.concatenate([[x[0]] * 4, x[2:-2], [x[-1]] * 4])
 
 
+def collocation_matrix(x: NDArray[np.float64], knots: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The cubic B-spline basis on ``knots`` at the points ``x``: ``A[i, j] = B_j(x_i)``.
+
+    Evaluated by CasADi's ``bspline`` (the code that evaluates the tables) with the identity as
+    coefficients, so the fit interpolates exactly what the table computes. SciPy's
+    ``BSpline.design_matrix(x, knots, 3)`` is the same matrix to 2e-16
+    (``tests/test_fuzzy_lookup.py``); CasADi is used because importing ``scipy.interpolate``
+    costs 0.6 s, a third of ``hedgedyn table1``.
+    """
+    n = len(knots) - 4
+    u = ca.MX.sym("u")
+    basis = ca.bspline(u, ca.DM(np.eye(n).ravel()), [list(map(float, knots))], [3], n, {})
+    fn = ca.Function("bspline_basis", [u], [basis])
+    return np.asarray(fn.map(len(x))(np.asarray(x, dtype=float)[None, :])).T
+
+
 def _fit_bspline(
     grid: Sequence[NDArray[np.float64]], values: NDArray[np.float64]
 ) -> tuple[tuple[NDArray[np.float64], ...], NDArray[np.float64]]:
@@ -442,13 +460,101 @@ def _fit_bspline(
     knots = tuple(not_a_knot(g) for g in grid)
     coef = values
     for axis, (g, k) in enumerate(zip(grid, knots, strict=True)):
-        from scipy.interpolate import BSpline  # imported where a table is fitted
-
-        A = BSpline.design_matrix(g, k, 3).toarray()
+        A = collocation_matrix(g, k)
         moved = np.moveaxis(coef, axis, 0)
         solved = np.linalg.solve(A, moved.reshape(moved.shape[0], -1)).reshape(moved.shape)
         coef = np.moveaxis(solved, 0, axis)
     return knots, np.ascontiguousarray(coef)
+
+
+def tabulate(
+    evaluate: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: Sequence[float],
+    upper: Sequence[float],
+    points: Sequence[int],
+    *,
+    method: Literal["bspline", "linear"] = "bspline",
+    name: str = "table",
+) -> tuple[ca.Function, LookupTable]:
+    """A lookup table of any vectorised function on a box, as a ``casadi.Function``.
+
+    What :meth:`hedgedyn.fuzzy.Fis.to_lookup` builds for a fuzzy system, for a function given
+    by its values: ``evaluate(rows)`` with ``rows`` of shape ``(N, d)`` (one point per row)
+    returns ``(N, m)``. It is evaluated once at the points of the regular grid
+    ``linspace(lower[i], upper[i], points[i])`` and interpolated (``"bspline"``: the cubic
+    not-a-knot spline through the values, twice continuously differentiable; ``"linear"``:
+    multilinear). The Function (``x`` (d, 1) -> ``y`` (m, 1), named ``name``) saturates its
+    inputs to the box and gives NaN for a non-finite input (:func:`finite_guard`); it holds
+    one CasADi B-spline node for all ``m`` outputs, so ``m`` outputs on one grid cost one
+    spline evaluation instead of ``m``.
+
+    Returns
+    -------
+    (casadi.Function, LookupTable)
+        The interpolating Function and its data (grid, values, knots, coefficients).
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        For an unknown method, bounds that are not finite with ``lower < upper``, too few
+        points, or values of the wrong shape or not finite.
+    """
+    if method not in LOOKUP_METHODS:
+        raise InputError(f"lookup method must be one of {LOOKUP_METHODS}, got {method!r}")
+    lo = np.asarray(lower, dtype=np.float64).ravel()
+    hi = np.asarray(upper, dtype=np.float64).ravel()
+    pts = [int(p) for p in points]
+    d = lo.size
+    if hi.size != d or len(pts) != d or d == 0:
+        raise InputError(
+            f"lower, upper and points need one entry per input, got {lo.size}, {hi.size} and "
+            f"{len(pts)}"
+        )
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+        raise InputError(
+            f"the box must be finite with lower < upper, got {lo.tolist()} and {hi.tolist()}"
+        )
+    least = 4 if method == "bspline" else 2
+    if min(pts) < least:
+        raise InputError(f"{method!r} needs at least {least} points per input, got {pts}")
+    if math.prod(pts) > MAX_LOOKUP_POINTS:
+        raise InputError(
+            f"the table {name!r} would have {math.prod(pts)} points, more than "
+            f"MAX_LOOKUP_POINTS = {MAX_LOOKUP_POINTS}"
+        )
+    grid = tuple(np.linspace(a, b, n) for a, b, n in zip(lo, hi, pts, strict=True))
+    rows = _mesh(grid)
+    exact = np.asarray(evaluate(rows), dtype=np.float64)
+    exact = exact.reshape(rows.shape[0], -1) if exact.ndim < 2 else exact
+    if exact.shape[0] != rows.shape[0] or exact.ndim != 2 or exact.shape[1] == 0:
+        raise InputError(
+            f"evaluate must return shape ({rows.shape[0]}, n_outputs) for {rows.shape[0]} "
+            f"points, got {np.shape(exact)}"
+        )
+    if not np.all(np.isfinite(exact)):
+        raise InputError(f"evaluate returned non-finite values on the grid of {name!r}")
+    m = exact.shape[1]
+    values = _to_tensor(exact, pts)
+    # The table: an MX Function (CasADi's B-spline node has no SX form), kept as one call
+    # node (never_inline) so that the lookup also sits inside SX graphs.
+    u = ca.MX.sym("u", d)
+    if method == "bspline":
+        knots, coef = _fit_bspline(grid, values)
+        spline = ca.bspline(u, ca.DM(_to_flat(coef)), [k.tolist() for k in knots], [3] * d, m, {})
+    else:
+        knots, coef = grid, values
+        interp = ca.interpolant(
+            f"{name}_linear", "linear", [g.tolist() for g in grid], _to_flat(values).tolist()
+        )
+        spline = interp(u)
+    inner = ca.Function(f"{name}_table", [u], [spline], ["x"], ["y"], {"never_inline": True})
+    # Saturate to the box (the B-spline is 0 outside its knots), then the NaN guard.
+    x = ca.SX.sym("x", d)
+    xs = [ca.fmin(ca.fmax(x[i], lo[i]), hi[i]) for i in range(d)]
+    y = finite_guard([x[i] for i in range(d)], inner(ca.vertcat(*xs)))
+    f = ca.Function(name, [x], [y], ["x"], ["y"], {"regularity_check": True})
+    table = LookupTable(method=method, grid=grid, values=values, knots=knots, coefficients=coef)
+    return f, table
 
 
 def build_lookup(
@@ -468,36 +574,11 @@ def build_lookup(
     _check_size(fis, "check grid", [int(refine) * (p - 1) + 1 for p in pts])
     lo = [v.range[0] for v in fis.inputs]
     hi = [v.range[1] for v in fis.inputs]
-    grid = tuple(np.linspace(a, b, n) for a, b, n in zip(lo, hi, pts, strict=True))
-    rows = _mesh(grid)
-    exact = np.atleast_2d(fis.evaluate(rows)).reshape(rows.shape[0], fis.n_outputs)
-    values = _to_tensor(exact, pts)
-    # The table: an MX Function (CasADi's B-spline node has no SX form), kept as one call
-    # node (never_inline) so that the lookup also sits inside SX graphs.
-    u = ca.MX.sym("u", fis.n_inputs)
-    if method == "bspline":
-        knots, coef = _fit_bspline(grid, values)
-        spline = ca.bspline(
-            u,
-            ca.DM(_to_flat(coef)),
-            [k.tolist() for k in knots],
-            [3] * fis.n_inputs,
-            fis.n_outputs,
-            {},
-        )
-    else:
-        knots, coef = grid, values
-        interp = ca.interpolant(
-            "fis_linear", "linear", [g.tolist() for g in grid], _to_flat(values).tolist()
-        )
-        spline = interp(u)
-    inner = ca.Function("fis_table", [u], [spline], ["x"], ["y"], {"never_inline": True})
-    # Saturate to the ranges (the B-spline is 0 outside its knots), then the NaN guard.
-    x = ca.SX.sym("x", fis.n_inputs)
-    xs = [ca.fmin(ca.fmax(x[i], lo[i]), hi[i]) for i in range(fis.n_inputs)]
-    y = finite_guard([x[i] for i in range(fis.n_inputs)], inner(ca.vertcat(*xs)))
-    f = ca.Function("fis_lookup", [x], [y], ["x"], ["y"], {"regularity_check": True})
-    table = LookupTable(method=method, grid=grid, values=values, knots=knots, coefficients=coef)
+
+    def exact(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.atleast_2d(fis.evaluate(rows)).reshape(rows.shape[0], fis.n_outputs)
+
+    f, table = tabulate(exact, lo, hi, pts, method=method, name="fis_lookup")
     return FisLookup(f, fis, table, int(refine))
 
 

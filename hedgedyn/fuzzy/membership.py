@@ -31,7 +31,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.special import expit
 
 from hedgedyn.errors import InputError
 
@@ -96,7 +95,11 @@ class Ops:
 
     def sigmoid(self, z: Any) -> Any:
         # SciPy's expit is overflow-free for large |z|; CasADi's exp(inf) = inf gives 0 cleanly.
-        return 1.0 / (1.0 + ca.exp(-z)) if self.symbolic else expit(z)
+        if self.symbolic:
+            return 1.0 / (1.0 + ca.exp(-z))
+        from scipy.special import expit  # here: scipy.special costs 0.2 s of ``import hedgedyn``
+
+        return expit(z)
 
     def where(self, cond: Any, a: Any, b: Any) -> Any:
         """``a`` where ``cond`` else ``b`` (both branches are evaluated)."""

@@ -18,17 +18,18 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
-import matplotlib as mpl
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from hedgedyn._io import atomic_write, check_output_dir
 from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.simulation.result import SimulationResult
+
+if TYPE_CHECKING:  # matplotlib is imported where a figure is made: ``import hedgedyn`` stays fast
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["FORMATS", "figure10", "figure11", "figure_paths", "save_figures", "zoom_window"]
 
@@ -73,6 +74,8 @@ def _check_case(case: str | None) -> str | None:
 
 
 def _grid(n: int) -> tuple[Figure, NDArray[np.object_]]:
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(10, 7), layout="constrained")
     rows = int(np.ceil(n / 2))
     axes = np.atleast_1d(fig.subplots(rows, 2, squeeze=False).ravel())
@@ -316,6 +319,8 @@ def save_figures(
     _check(results)
     check_output_dir(directory, what="figures folder")
     # a fixed salt for the SVG element ids: the same runs give the same bytes
+    import matplotlib as mpl
+
     with mpl.rc_context({"svg.hashsalt": "hedgedyn"}):
         return _write(results, paths, case, dpi)
 

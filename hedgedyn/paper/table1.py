@@ -19,12 +19,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from hedgedyn import _io
+
+if TYPE_CHECKING:  # pandas is imported by the functions that build frames (import stays fast)
+    import pandas as pd
 from hedgedyn.errors import InputError, InputTypeError, SimulationError
 from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, check_case, initial_state, reference
@@ -239,6 +241,8 @@ def timeseries(result: Table1Result) -> pd.DataFrame:
     hedgedyn.errors.InputError
         If no controller's run finished (there is no time series).
     """
+    import pandas as pd
+
     names = [n for n in CONTROLLERS if n in result.runs]
     if not names:
         raise InputError(

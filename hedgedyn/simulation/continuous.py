@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, scratch_dir
+from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, map_rows, scratch_dir
 from hedgedyn.control import ContinuousLaw
 from hedgedyn.errors import InputError, SimulationError, SolverError, UnsupportedControllerError
 from hedgedyn.plant import IdasOptions
@@ -51,7 +51,24 @@ from hedgedyn.simulation.grid import (
 )
 from hedgedyn.simulation.result import SimulationResult
 
-__all__ = ["closed_loop_dae", "controller_continuous_law", "simulate_continuous"]
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "closed_loop_dae",
+    "controller_continuous_law",
+    "simulate_continuous",
+]
+
+#: The engine's IDAS options when none are given: :class:`~hedgedyn.plant.IdasOptions`'s
+#: defaults but a looser absolute tolerance on the algebraic accelerations, 1e-3 rad/s^2
+#: instead of 1e-5. The accelerations are not integrated (each step solves for them from the
+#: states), so their tolerance only asks that IDAS predict them well from step to step; at
+#: 1e-5 rad/s^2 IDAS failed its error test at every other step near the friction's
+#: zero-velocity region (top case, 0.5-1 s: 3,780 failures in 4,131 steps) and took 1.4x more
+#: steps on the Table 1 runs. With 1e-3 every Table 1 MAE and RMSE stays within 1.1e-3
+#: relative of the same loop at rtol 1e-10 (it was within 2.7e-3 at 1e-5); values from 1e-5
+#: to 10 rad/s^2 gave the same metrics to 3e-3 (``docs/theory/performance.rst``,
+#: "Tolerances of the continuous engine").
+DEFAULT_OPTIONS = IdasOptions(atol_acceleration=1e-3)
 
 #: IDAS statistics reported in the result.
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
@@ -171,7 +188,8 @@ def simulate_continuous(
         ``disturbance(t) -> tau_d`` (N m); ``disturbance.casadi(t)`` if it has one, else held
         piecewise constant over each output interval.
     options : IdasOptions, optional
-        IDAS tolerances (the plant's defaults; ``max_num_steps`` is per output interval). Its
+        IDAS tolerances (default :data:`DEFAULT_OPTIONS`; ``max_num_steps`` is per output
+        interval). Its
         ``jit`` field is not used here: see ``jit``.
     jit : bool or "auto"
         Generate the closed-loop DAE and its Jacobian to C, compile it once and cache it on
@@ -197,7 +215,7 @@ def simulate_continuous(
     grid = prepare_run(plant, controller, reference, t_final=t_final, dt=dt, x0=x0)
     t = grid.t
     n = plant.n_joints
-    options = options or IdasOptions()
+    options = options or DEFAULT_OPTIONS
     plant.check_stroke(grid.x0[:n], 0.0)
     if disturbance is None:
         d_expr: Any = _no_disturbance
@@ -282,8 +300,8 @@ def _result(
     t = t[keep]
     xs, xc = xa[keep, : plant.n_states], xa[keep, plant.n_states :]
     y = plant.outputs(xs)
-    u, _, log = evaluate_dense(
-        _mapped(law.function, t.size, use_jit), xc.T, t[None, :], grid.r[keep].T, y.T, law.p
+    u, _, log = map_rows(
+        law.function, xc, t[:, None], grid.r[keep], y, law.p, shared=(4,), jit=use_jit
     )
     parts = unpack_states(plant, xs, u)
     return SimulationResult(
@@ -307,22 +325,6 @@ def _result(
         message=message,
         controller=str(getattr(controller, "name", type(controller).__name__)),
     )
-
-
-_MAPPED: dict[tuple[int, int, bool], tuple[ca.Function, ca.Function]] = {}
-
-
-def _mapped(fn: ca.Function, n: int, jit: bool) -> ca.Function:
-    """``fn`` mapped over ``n`` samples with its parameters ``p`` (input 4) shared, built once
-    per Function, length and JIT choice (the law compiled to C with ``jit``: a fuzzy schedule
-    evaluated at 10,001 samples costs seconds in the virtual machine)."""
-    key = (id(fn), n, jit)
-    hit = _MAPPED.get(key)
-    if hit is None or hit[0] is not fn:
-        one = compile_function(fn) if jit else fn
-        hit = (fn, one.map(f"{fn.name()}_grid", "serial", n, [4], []))
-        _MAPPED[key] = hit
-    return hit[1]
 
 
 def _integrator(
