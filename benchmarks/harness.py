@@ -307,19 +307,25 @@ def bench_closed_loop(args, rows: list[Row], extra: dict[str, Any]) -> None:
                 check="reference",
             )
         )
+        # the same computation as the Python loop (whose schedule is exact NumPy inference):
+        # the exact CasADi schedule, not the default lookup table
+        exact = hd.paper.controller(name, arm, case=CASE, tuned=tuned, schedule_form="exact")
         ci, times, mb = measure(
-            lambda c=ctrl: hd.simulate(
+            lambda c=exact: hd.simulate(
                 arm, c, ref, t_final=T, x0=x0, engine="rk4", integrator="idas"
             ),
             args.repeats,
         )
         d = _max_dq(ci, py)
-        require(d < 1e-9, f"{name}: compiled IDAS differs from the Python loop by {d:.2e} rad")
+        # 1e-8 rad: the same integrator and law; the NumPy and CasADi forms of the fuzzy
+        # inference differ by rounding (~1e-15), which IDAS's adaptive steps carry to ~2e-9 rad
+        # over 10 s on the lightly damped plant
+        require(d < 1e-8, f"{name}: compiled IDAS differs from the Python loop by {d:.2e} rad")
         rows.append(
             Row(
                 "closed loop",
                 name,
-                "compiled + IDAS",
+                "compiled + IDAS (exact schedule)",
                 times,
                 T,
                 counters={"idas_steps": int(st["nsteps"]), "rhs_evals": int(st["n_call_daeF"])},
@@ -336,8 +342,12 @@ def bench_closed_loop(args, rows: list[Row], extra: dict[str, Any]) -> None:
             )
             d = _max_dq(cr, py)
             dm = float(np.max(np.abs(cr.metrics().mae / py.metrics().mae - 1.0)))
+            # 1e-3 rad: over 10 s on the lightly damped plant of issue 12 the reference itself
+            # (IDAS at rtol 1e-6, restarted every sample) drifts by ~2e-4 rad; RK4 is the
+            # closer of the two to the loop at rtol 1e-10 (benchmarks/engines.py: MAE off by
+            # 2e-8 against 6e-5). The metrics are what the comparison needs.
             require(
-                d < 1e-4 and dm < 1e-2,
+                d < 1e-3 and dm < 1e-2,
                 f"{name}: RK4 differs from IDAS by {d:.2e} rad / MAE {dm:.2e}",
             )
             rows.append(

@@ -203,3 +203,28 @@ def test_scheduler_calls_one_fis_per_joint() -> None:
     np.testing.assert_allclose(np.asarray(f(e, ec)), s.evaluate_numpy(e, ec), atol=1e-15)
     j = FuzzyGainScheduler(s.ke, s.kec, backend="casadi-jit")
     np.testing.assert_allclose(j(e, ec), s.evaluate_numpy(e, ec), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["linear", "bspline"])
+def test_lookup_schedule_interpolates_the_fis_table(method: str) -> None:
+    # The scheduler's lookup form: quantise and saturate, then the FIS's own table of that
+    # method, per joint; and its error against exact inference stays within the table's
+    # measured maximum (a fraction of each increment's range).
+    sched = FuzzyGainScheduler.from_error_bounds(np.full(2, 0.01), np.full(2, 0.05))
+    f = sched.casadi_function(2, lookup=True, lookup_method=method)
+    table = sched.fis.to_lookup(method=method)
+    rng = np.random.default_rng(11)
+    ranges = np.array([v.range[1] - v.range[0] for v in sched.fis.outputs])
+    for _ in range(50):
+        e, ec = rng.normal(0, 0.01, 2), rng.normal(0, 0.05, 2)
+        got = np.asarray(f(e, ec))
+        Q = sched.quantise(e, ec)
+        np.testing.assert_allclose(got, np.asarray(table.map(2)(Q.T)).T, atol=1e-12)
+        exact = sched.fis.evaluate(Q)
+        assert np.all(np.abs(got - exact) / ranges <= table.max_error + 1e-12)
+
+
+def test_lookup_method_is_checked() -> None:
+    sched = FuzzyGainScheduler.from_error_bounds(np.full(2, 0.01), np.full(2, 0.05))
+    with raises(ValueError, match="lookup_method must be 'linear' or 'bspline'"):
+        sched.casadi_function(2, lookup=True, lookup_method="cubic")

@@ -35,7 +35,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -385,6 +385,7 @@ class FuzzyGainScheduler:
         *,
         vectorised: bool | None = None,
         lookup: bool | int = False,
+        lookup_method: Literal["linear", "bspline"] = "linear",
     ) -> ca.Function:
         """Compiled ``f(e[n], ec[n]) -> dk[n, 3]`` including quantisation and saturation.
 
@@ -405,11 +406,21 @@ class FuzzyGainScheduler:
             ``docs/theory/performance.rst``). ``None``: scalar when a C compiler is present
             (the compiled loop then JIT-compiled it), else vector. Same values to rounding.
         lookup : bool or int
-            Infer by the FIS's lookup table instead (:meth:`hedgedyn.fuzzy.Fis.to_lookup`, a
-            B-spline on a grid over E x EC; an int gives its points per input, True the
-            default 97): within 0.22 / 0.22 / 0.59 % of each increment's range on the paper's
-            system, smooth, and cheap to differentiate, which makes the ``"continuous"``
-            engine's FPID about as fast as its PID (``docs/theory/performance.rst``).
+            Infer by the FIS's lookup table instead (:meth:`hedgedyn.fuzzy.Fis.to_lookup` on a
+            grid over E x EC; an int gives its points per input, True the default 97), which
+            makes the ``"continuous"`` engine's FPID an order of magnitude faster than exact
+            inference (``docs/theory/performance.rst``).
+        lookup_method : {"linear", "bspline"}
+            Interpolation of the table. ``"linear"`` (default; the 2-D lookup-table block of
+            Simulink interpolates so): within 0.30 / 0.30 / 0.68 % of each increment's range
+            on the paper's system (97 x 97), against 0.21 / 0.21 / 0.58 % for the cubic
+            B-spline, whose 99th percentiles are no better (0.09-0.12 % both): the surface of
+            triangular sets, min/max and the centroid is piecewise smooth with kinks, where a
+            cubic gains little. Both stay below the 0.40-0.83 % by which MATLAB's 101-point
+            output sampling moves the surface. Compiled, linear costs 84 ns per evaluation
+            and 181 ns per Jacobian against 158 and 561 ns, and IDAS takes the same number of
+            steps with either (9,831 and 9,965 on the top case), so the continuous FPID is
+            about 15 % faster.
         """
         if vectorised is None:
             vectorised = self.fis.vectorisable and c_compiler() is None
@@ -417,7 +428,9 @@ class FuzzyGainScheduler:
             not isinstance(lookup, (int, np.integer)) or lookup < 4
         ):
             raise InputError(f"lookup must be a bool or >= 4 points per input, got {lookup!r}")
-        key = (n_joints, bool(vectorised), lookup)
+        if lookup_method not in ("linear", "bspline"):
+            raise InputError(f"lookup_method must be 'linear' or 'bspline', got {lookup_method!r}")
+        key = (n_joints, bool(vectorised), lookup, lookup_method)
         if key not in self._functions:
             e = ca.SX.sym("e", n_joints)
             ec = ca.SX.sym("ec", n_joints)
@@ -428,7 +441,9 @@ class FuzzyGainScheduler:
             if lookup is False:
                 single = self.fis.to_casadi(never_inline=True, vectorised=bool(vectorised))
             else:
-                single = self.fis.to_lookup(None if lookup is True else int(lookup))
+                single = self.fis.to_lookup(
+                    None if lookup is True else int(lookup), method=lookup_method
+                )
             rows = [single(ca.vertcat(E[j], EC[j])).T for j in range(n_joints)]
             f = ca.Function("fuzzy_gains", [e, ec], [ca.vertcat(*rows)], ["e", "ec"], ["dk"])
             if self.backend == "casadi-jit":

@@ -56,11 +56,14 @@ def controller(
     schedule_form : {"lookup", "exact"}
         The CasADi form of the FPID's and ANFIS-PID's gain schedules, used by the
         ``"continuous"`` and ``"rk4"`` engines (the ``"sampled"`` engine always evaluates
-        exactly in NumPy): ``"lookup"`` (default), 97 x 97 B-spline tables
-        (:meth:`hedgedyn.fuzzy.Fis.to_lookup`; the FPID's within 0.6 % of each increment's
-        range), or ``"exact"`` inference (Mamdani, or the networks' layers: several times
-        slower in the continuous engine). How far the two move Table 1 is measured in
-        ``docs/theory/performance.rst``.
+        exactly in NumPy): ``"lookup"`` (default), 97 x 97 tables -- the FPID's
+        interpolated linearly (:meth:`hedgedyn.fuzzy.Fis.to_lookup`, within 0.7 % of each
+        increment's range, see
+        :meth:`~hedgedyn.control.fuzzy_pid.FuzzyGainScheduler.casadi_function`), the
+        ANFIS-PID's networks by cubic B-splines (within 1e-5 of each increment's spread:
+        the networks are smooth) -- or ``"exact"`` inference (Mamdani, or the networks'
+        layers: several times slower in the continuous engine). How far the two move
+        Table 1 is measured in ``docs/theory/performance.rst``.
 
     Returns
     -------
