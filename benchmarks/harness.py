@@ -884,8 +884,13 @@ def bench_sinc(repeat: int) -> dict:
         lambda: Anfis.grid(2, 4, grid, mf="gbellmf"), X, z, repeat, 250, 0.2
     )
     rmse = float(np.sqrt(np.mean((net.predict(X) - z) ** 2)))
-    if not (abs(rmse - h.best_train_rmse) <= 1e-10 * rmse and rmse <= 0.01):
-        raise BenchmarkError(f"sinc: RMSE {rmse:.3g} (history {h.best_train_rmse:.3g}) > 0.01")
+    # equal to the history's best to rounding (absolutely too: the fit can reach ~1e-9)
+    same = abs(rmse - h.best_train_rmse) <= 1e-10 * rmse + 1e-14
+    if not (same and rmse <= 0.01):
+        raise BenchmarkError(
+            f"sinc: RMSE {rmse:.3g} (history's best {h.best_train_rmse:.3g}): not the kept "
+            "network's, or > 0.01"
+        )
     return {
         "case": "Jang Example 1 (sinc), 16 rules, 121 samples, 250 hybrid epochs",
         "seconds_min": min(times),
@@ -1257,7 +1262,7 @@ def markdown(rows: list[Row], extra: dict[str, Any], info: dict[str, Any]) -> st
                     f"{_fmt_t(f['floor_s'])}; compiled RK4 {_fmt_t(f['wall_s'])} = "
                     f"{f['wall_over_floor']:.1f}x the floor"
                 )
-    out += ["", "Targets (issue 6):", ""]
+    out += ["", "Targets (issues 6 and 11):", ""]
     out += [f"- {t}" for t in targets(rows, extra)]
     for key in ("rtb", "xanfis"):
         if key in extra:

@@ -31,6 +31,7 @@ __all__ = [
     "compile_function",
     "evaluate_dense",
     "jit_cache_dir",
+    "load_cached",
     "map_rows",
     "scratch_dir",
 ]
@@ -125,6 +126,44 @@ def _identity(fn: ca.Function) -> str:
         return "source:" + gen.dump()
 
 
+def _library(
+    fn: ca.Function, flags: tuple[str, ...], with_jacobian: bool, cc: str
+) -> tuple[str, Path]:
+    """The cache key of ``fn`` compiled with ``flags`` by ``cc``, and its library's path."""
+    digest = hashlib.sha256(
+        "\n".join(
+            [
+                _identity(fn),
+                f"with_jacobian={bool(with_jacobian)}",
+                " ".join(flags),
+                cc,
+                ca.__version__,
+                platform.machine(),
+                platform.system(),
+            ]
+        ).encode()
+    ).hexdigest()[:20]
+    return digest, jit_cache_dir() / f"{fn.name()}_{digest}.so"
+
+
+def load_cached(
+    fn: ca.Function, *, flags: tuple[str, ...] = JIT_FLAGS, with_jacobian: bool = False
+) -> ca.Function | None:
+    """``fn`` compiled, if :func:`compile_function` has built it before (in any process);
+    None otherwise, or without a C compiler. It never runs the compiler."""
+    cc = c_compiler()
+    if cc is None:
+        return None
+    digest, lib = _library(fn, flags, with_jacobian, cc)
+    if digest in _LOADED:
+        return _LOADED[digest]
+    if not lib.exists():
+        return None
+    loaded = ca.external(fn.name(), str(lib))
+    _LOADED[digest] = loaded
+    return loaded
+
+
 def compile_function(
     fn: ca.Function, *, flags: tuple[str, ...] = JIT_FLAGS, with_jacobian: bool = False
 ) -> ca.Function:
@@ -160,22 +199,9 @@ def compile_function(
     """
     name = fn.name()
     cc = _compiler()
-    digest = hashlib.sha256(
-        "\n".join(
-            [
-                _identity(fn),
-                f"with_jacobian={bool(with_jacobian)}",
-                " ".join(flags),
-                cc,
-                ca.__version__,
-                platform.machine(),
-                platform.system(),
-            ]
-        ).encode()
-    ).hexdigest()[:20]
+    digest, lib = _library(fn, flags, with_jacobian, cc)
     if digest in _LOADED:
         return _LOADED[digest]
-    lib = jit_cache_dir() / f"{name}_{digest}.so"
     if not lib.exists():
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         gen.add(fn)
@@ -278,22 +304,31 @@ def evaluate_dense(
 #: Rows per call of the compiled chunk of :func:`map_rows` (the last chunk is padded).
 ROW_CHUNK = 512
 
-_ROW_MAPS: dict[tuple[int, tuple[int, ...], bool], tuple[ca.Function, ca.Function]] = {}
+_ROW_MAPS: dict[tuple[int, tuple[int, ...], bool], tuple[ca.Function, ca.Function, bool]] = {}
 
 
 def _row_chunk(fn: ca.Function, shared: tuple[int, ...], jit: bool) -> ca.Function:
-    """``fn`` mapped over :data:`ROW_CHUNK` rows (inputs ``shared`` not mapped), compiled to C
-    with ``jit`` (one library per Function, whatever the number of rows), built once."""
+    """``fn`` mapped over :data:`ROW_CHUNK` rows (inputs ``shared`` not mapped).
+
+    With ``jit`` compiled to C (one library per Function, whatever the number of rows) -- from
+    its second use on, or at once if the library is on disk already: a Function evaluated
+    once (e.g. the signals of a plant that one run of a parameter sweep builds) is not worth
+    a compilation (0.15 s against 3 ms saved), one evaluated again is.
+    """
     key = (id(fn), shared, jit)
     hit = _ROW_MAPS.get(key)
-    if hit is not None and hit[0] is fn:
+    if hit is not None and hit[0] is fn and (hit[2] or not jit):
         return hit[1]
+    first = hit is None or hit[0] is not fn
     chunk = fn.map(f"{fn.name()}_rows", "serial", ROW_CHUNK, list(shared), [])
+    compiled = False
     if jit:
-        chunk = compile_function(chunk)
+        cached = load_cached(chunk)
+        if cached is not None or not first:
+            chunk, compiled = cached or compile_function(chunk), True
     if len(_ROW_MAPS) >= 64:
         _ROW_MAPS.pop(next(iter(_ROW_MAPS)))
-    _ROW_MAPS[key] = (fn, chunk)
+    _ROW_MAPS[key] = (fn, chunk, compiled)
     return chunk
 
 
@@ -313,10 +348,12 @@ def map_rows(
         Inputs that are the same for every row (e.g. a controller's parameters).
     jit : bool
         Evaluate chunks of :data:`ROW_CHUNK` rows by ``fn`` mapped and compiled to C
-        (:func:`compile_function`, cached on disk: one library per Function, whatever ``N``);
-        otherwise by the same map in CasADi's virtual machine. Compiled, a 111-instruction
-        Function costs about 40 ns per row against 390 ns in the virtual machine mapped over
-        all rows, and 160 ns for a compiled Function mapped by the virtual machine.
+        (:func:`compile_function`, cached on disk: one library per Function, whatever ``N``;
+        compiled on the Function's second use, the first runs in the virtual machine unless
+        the library is on disk); otherwise by the same map in CasADi's virtual machine.
+        Compiled, a 111-instruction Function costs about 40 ns per row against 390 ns in the
+        virtual machine mapped over all rows, and 160 ns for a compiled Function mapped by
+        the virtual machine.
 
     Returns
     -------

@@ -123,18 +123,55 @@ def _rows_probe() -> ca.Function:
     return ca.Function("rows_probe", [x, y, p], [out, x[0] * y, ca.SX(0, 1)])
 
 
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    """An empty library cache, on disk and in this process's memo."""
+    import hedgedyn._jit as jit_module
+
+    monkeypatch.setenv("HEDGEDYN_JIT_CACHE", str(tmp_path))
+    monkeypatch.setattr(jit_module, "_LOADED", {})
+    monkeypatch.setattr(jit_module, "_ROW_MAPS", {})
+    return tmp_path
+
+
 @pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_cc), False])
 @pytest.mark.parametrize("n", [0, 1, ROW_CHUNK - 1, ROW_CHUNK, ROW_CHUNK + 1, 3 * ROW_CHUNK + 7])
-def test_map_rows_against_numpy(tmp_path, monkeypatch, jit: bool, n: int) -> None:
+def test_map_rows_against_numpy(fresh_cache, jit: bool, n: int) -> None:
     # Chunks, the padded last chunk and a shared input against the formula in NumPy.
-    monkeypatch.setenv("HEDGEDYN_JIT_CACHE", str(tmp_path))
+    tmp_path = fresh_cache
     rng = np.random.default_rng(n)
     X, Y, P = rng.normal(size=(n, 3)), rng.normal(size=(n, 1)), np.array([2.0, -3.0])
-    a, b, empty = map_rows(_rows_probe(), X, Y, P, shared=(2,), jit=jit)
-    assert a.shape == (n, 4) and b.shape == (n, 1) and empty.shape == (n, 0)
+    f = _rows_probe()
     expect = np.column_stack([np.sin(X) * P[0] + Y, P[1] * X.sum(axis=1)])
-    np.testing.assert_allclose(a, expect, rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(b[:, 0], X[:, 0] * Y[:, 0], rtol=1e-14, atol=1e-14)
+    for _ in range(2):  # with jit, the second call runs compiled code
+        a, b, empty = map_rows(f, X, Y, P, shared=(2,), jit=jit)
+        assert a.shape == (n, 4) and b.shape == (n, 1) and empty.shape == (n, 0)
+        np.testing.assert_allclose(a, expect, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(b[:, 0], X[:, 0] * Y[:, 0], rtol=1e-14, atol=1e-14)
+    assert bool(list(tmp_path.glob("rows_probe_rows_*.so"))) is (jit and n > 0)
+
+
+@needs_cc
+def test_map_rows_compiles_on_second_use_or_from_the_cache(fresh_cache, monkeypatch) -> None:
+    import hedgedyn._jit as jit_module
+
+    tmp_path = fresh_cache
+    X, Y, P = np.ones((10, 3)), np.ones((10, 1)), np.array([1.0, 2.0])
+    f = _rows_probe()
+    map_rows(f, X, Y, P, shared=(2,))
+    assert not list(tmp_path.glob("rows_probe_rows_*.so"))  # once: the virtual machine
+    map_rows(f, X, Y, P, shared=(2,))
+    assert len(list(tmp_path.glob("rows_probe_rows_*.so"))) == 1  # again: compiled
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled although the library is on disk")
+
+    monkeypatch.setattr(jit_module.subprocess, "run", no_compiler)
+    monkeypatch.setattr(jit_module, "_LOADED", {})  # as a new process: only the disk
+    g = _rows_probe()  # the same Function built again: its library is loaded at once
+    a, _, _ = map_rows(g, X, Y, P, shared=(2,))
+    np.testing.assert_allclose(a[0], [np.sin(1.0) + 1.0] * 3 + [6.0], rtol=1e-14)
+    assert jit_module._ROW_MAPS[(id(g), (2,), True)][2] is True
 
 
 def test_map_rows_refuses_wrong_shapes() -> None:
