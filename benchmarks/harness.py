@@ -833,7 +833,8 @@ def _timed_fits(make, X, y, repeat: int, epochs: int, step: float):
     for _ in range(repeat):
         net = make()
         t0 = time.perf_counter()
-        h = net.fit(X, y, epochs=epochs, initial_step=step)
+        # the hybrid rule (Jang 1993) that the rows name; fit's default is variable projection
+        h = net.fit(X, y, epochs=epochs, initial_step=step, method="hybrid")
         times.append(time.perf_counter() - t0)
     return times, h, net
 
