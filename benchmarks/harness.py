@@ -1075,15 +1075,16 @@ def bench_table1(args, rows: list[Row], extra: dict[str, Any]) -> None:
     The table is run for the closed-loop section's simulated time, so that its metrics can be
     checked against those runs: the default engine (``"continuous"``) must give the numbers of
     the in-process continuous runs (the same code, within 1e-6), ``--engine rk4`` those of the
-    sampled IDAS loop within 1e-3 (relative). One untimed run first fills the caches (tuned
-    gains, compiled libraries), as any second call of the command finds them.
+    sampled IDAS loop within 1e-3 (relative). Two untimed runs first fill the caches (tuned
+    gains, compiled libraries; the per-row evaluations are compiled on their second use), as
+    a user's third call of the command finds them.
     """
     runs = extra["runs"]
     base = [sys.executable, "-m", "hedgedyn", "table1", "--no-progress"]
     base += ["--t-final", repr(float(args.t_final))]
     with tempfile.TemporaryDirectory(prefix="hedgedyn_bench_") as tmp:
         out = Path(tmp) / "table1.json"
-        _time_table1([*base, "--json", str(out)], 1)
+        _time_table1([*base, "--json", str(out)], 2)
         times = _time_table1([*base, "--json", str(out)], max(1, args.repeats))
         same = _table1_difference(out, runs, "continuous")
         require(same < 1e-6, f"hedgedyn table1 differs from the in-process runs by {same:.2e}")
@@ -1098,7 +1099,7 @@ def bench_table1(args, rows: list[Row], extra: dict[str, Any]) -> None:
                 f"runs, {vs:.1e} of the sampled loop (relative)",
             )
         )
-        _time_table1([*base, "--engine", "rk4", "--json", str(out)], 1)
+        _time_table1([*base, "--engine", "rk4", "--json", str(out)], 2)
         times = _time_table1([*base, "--engine", "rk4", "--json", str(out)], args.repeats)
         worst = _table1_difference(out, runs, "python_idas")
     # The same bound as the docs and the rk4 engine's tests (measured ~9e-5 over 10 s).

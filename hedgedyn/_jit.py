@@ -17,13 +17,14 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from hedgedyn.errors import CompilerError, InputError, SolverError
+from hedgedyn.errors import CompilerError, HedgedynWarning, InputError, SolverError
 
 __all__ = [
     "JIT_FLAGS",
@@ -307,76 +308,148 @@ ROW_CHUNK = 512
 _ROW_MAPS: dict[tuple[int, tuple[int, ...], bool], tuple[ca.Function, ca.Function, bool]] = {}
 
 
+def _dense(fn: ca.Function) -> ca.Function:
+    """``fn`` with dense inputs and outputs (buffers are read and written as dense arrays:
+    a structural zero would otherwise shift every value after it)."""
+    if all(fn.sparsity_in(i).is_dense() for i in range(fn.n_in())) and all(
+        fn.sparsity_out(i).is_dense() for i in range(fn.n_out())
+    ):
+        return fn
+    xs = [ca.MX.sym(fn.name_in(i), fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
+    ys = fn.call(xs)
+    return ca.Function(
+        f"{fn.name()}_dense", xs, [ca.densify(y) for y in ys], fn.name_in(), fn.name_out()
+    )
+
+
 def _row_chunk(fn: ca.Function, shared: tuple[int, ...], jit: bool) -> ca.Function:
     """``fn`` mapped over :data:`ROW_CHUNK` rows (inputs ``shared`` not mapped).
 
-    With ``jit`` compiled to C (one library per Function, whatever the number of rows) -- from
-    its second use on, or at once if the library is on disk already: a Function evaluated
-    once (e.g. the signals of a plant that one run of a parameter sweep builds) is not worth
-    a compilation (0.15 s against 3 ms saved), one evaluated again is.
+    With ``jit`` compiled to C (one library per Function, whatever the number of rows) from
+    the Function's second use on (in this process or an earlier one), or at once if the
+    library is on disk already: a Function evaluated once (e.g. the signals of a plant that
+    one run of a parameter sweep builds) is not worth a compilation (0.15 s against 3 ms
+    saved), one evaluated again is. If the compiler fails, the virtual machine evaluates it
+    (the same numbers) and a :class:`~hedgedyn.errors.HedgedynWarning` says why.
     """
     key = (id(fn), shared, jit)
-    hit = _ROW_MAPS.get(key)
+    hit = _ROW_MAPS.pop(key, None)  # re-inserted below: most recently used last
     if hit is not None and hit[0] is fn and (hit[2] or not jit):
+        _ROW_MAPS[key] = hit
         return hit[1]
     first = hit is None or hit[0] is not fn
-    chunk = fn.map(f"{fn.name()}_rows", "serial", ROW_CHUNK, list(shared), [])
-    compiled = False
-    if jit:
-        cached = load_cached(chunk)
-        if cached is not None or not first:
-            chunk, compiled = cached or compile_function(chunk), True
+    chunk = _dense(fn).map(f"{fn.name()}_rows", "serial", ROW_CHUNK, list(shared), [])
+    done = not jit
+    cc = c_compiler() if jit else None
+    if cc is not None:
+        digest, lib = _library(chunk, JIT_FLAGS, False, cc)
+        # A marker next to the libraries records a Function's first use, so that an identical
+        # Function rebuilt later (e.g. by the next ``hedgedyn table1``) counts as its second.
+        marker = lib.with_suffix(".used")
+        seen = marker.exists()
+        if not seen:
+            with contextlib.suppress(OSError):
+                marker.touch()
+        if digest in _LOADED or lib.exists():
+            if digest not in _LOADED:
+                _LOADED[digest] = ca.external(chunk.name(), str(lib))
+            chunk, done = _LOADED[digest], True
+        elif not first or seen:
+            try:
+                chunk = compile_function(chunk)
+            except CompilerError as exc:
+                warnings.warn(
+                    f"{exc}; evaluating {fn.name()} in CasADi's virtual machine",
+                    HedgedynWarning,
+                    stacklevel=3,
+                )
+            done = True
+    elif jit:
+        done = True  # no compiler: the virtual machine, for good
     if len(_ROW_MAPS) >= 64:
         _ROW_MAPS.pop(next(iter(_ROW_MAPS)))
-    _ROW_MAPS[key] = (fn, chunk, compiled)
+    _ROW_MAPS[key] = (fn, chunk, done)
     return chunk
 
 
 def map_rows(
-    fn: ca.Function, *args: np.ndarray, shared: tuple[int, ...] = (), jit: bool = True
+    fn: ca.Function, *args: np.ndarray, shared: tuple[int, ...] = (), jit: bool | None = None
 ) -> list[np.ndarray]:
     """Evaluate ``fn`` at every row of its arguments, in compiled chunks.
 
     Parameters
     ----------
     fn : casadi.Function
-        Dense column-vector inputs and outputs.
+        Column-vector inputs and outputs (sparse ones are evaluated densely).
     *args : numpy.ndarray
-        Per input ``i``, shape ``(N, fn.numel_in(i))`` (row ``k`` is the ``k``-th evaluation),
-        or for ``i`` in ``shared`` the one value of that input for every row.
+        One per input of ``fn``: for input ``i``, shape ``(N, fn.numel_in(i))`` (row ``k``
+        is the ``k``-th evaluation; ``(N,)`` if the input is a scalar), or for ``i`` in
+        ``shared`` the one value of that input for every row. Finite numbers.
     shared : tuple of int
-        Inputs that are the same for every row (e.g. a controller's parameters).
-    jit : bool
+        Inputs that are the same for every row (e.g. a controller's parameters); at least one
+        input must not be shared.
+    jit : bool or None
         Evaluate chunks of :data:`ROW_CHUNK` rows by ``fn`` mapped and compiled to C
         (:func:`compile_function`, cached on disk: one library per Function, whatever ``N``;
         compiled on the Function's second use, the first runs in the virtual machine unless
-        the library is on disk); otherwise by the same map in CasADi's virtual machine.
-        Compiled, a 111-instruction Function costs about 40 ns per row against 390 ns in the
-        virtual machine mapped over all rows, and 160 ns for a compiled Function mapped by
-        the virtual machine.
+        the library is on disk); ``False``: by the same map in CasADi's virtual machine;
+        ``None`` (default): compiled when a C compiler is present. Compiled, a
+        111-instruction Function costs about 40 ns per row against 390 ns in the virtual
+        machine mapped over all rows, and 160 ns for a compiled Function mapped by the
+        virtual machine.
 
     Returns
     -------
     list of numpy.ndarray
         Per output ``j``, shape ``(N, fn.numel_out(j))``, C-ordered.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        For the wrong number of arguments, an argument of the wrong shape, a non-finite
+        value (naming the input and the row), or every input shared.
     """
     shared = tuple(int(i) for i in shared)
-    N = next(
-        (a.shape[0] for i, a in enumerate(args) if i not in shared),
-        0,
-    )
+    if len(args) != fn.n_in():
+        raise InputError(f"{fn.name()} takes {fn.n_in()} inputs, got {len(args)}")
+    if any(not 0 <= i < fn.n_in() for i in shared) or len(shared) >= fn.n_in():
+        raise InputError(
+            f"shared must name some but not all of the {fn.n_in()} inputs of {fn.name()}, "
+            f"got {shared}"
+        )
+    if jit is None:
+        jit = c_compiler() is not None
+    N = next(np.shape(a)[0] if np.ndim(a) else -1 for i, a in enumerate(args) if i not in shared)
+    ins = []
+    for i, a in enumerate(args):
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+        k = fn.numel_in(i)
+        if i in shared:
+            ok, want = arr.size == k, f"({k},)"
+            arr = arr.reshape(k) if ok else arr
+        else:
+            want = f"({N}, {k})"
+            if arr.ndim == 1 and k == 1:
+                arr = arr.reshape(-1, 1)
+            ok = arr.shape == (N, k)
+        if not ok:
+            raise InputError(
+                f"input {i} ({fn.name_in(i)!r}) of {fn.name()} needs shape {want}, got "
+                f"{np.shape(a)}"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = np.argwhere(~np.isfinite(np.atleast_2d(arr)))[0]
+            where = f" at row {bad[0]}" if i not in shared else ""
+            raise InputError(
+                f"input {i} ({fn.name_in(i)!r}) of {fn.name()} is not finite{where}: "
+                f"{np.atleast_2d(arr)[bad[0]].tolist()}"
+            )
+        ins.append(arr)
     outs = [np.empty((N, fn.numel_out(j))) for j in range(fn.n_out())]
     if N == 0:
         return outs
     chunk = _row_chunk(fn, shared, jit)
     buf, trigger = chunk.buffer()
-    ins = []
-    for i, a in enumerate(args):
-        arr = np.ascontiguousarray(a, dtype=np.float64)
-        want = (fn.numel_in(i),) if i in shared else (N, fn.numel_in(i))
-        if arr.size != int(np.prod(want)):
-            raise InputError(f"input {i} of {fn.name()} needs shape {want}, got {np.shape(a)}")
-        ins.append(arr.reshape(want))
     pad_in = [
         None if i in shared else np.empty((ROW_CHUNK, a.shape[1])) for i, a in enumerate(ins)
     ]

@@ -752,7 +752,7 @@ class HydraulicArm:
         (one library per Function, cached on disk), CasADi's virtual machine otherwise; the
         same numbers either way.
         """
-        return map_rows(fn, *rows, jit=c_compiler() is not None)
+        return map_rows(fn, *rows)
 
     # ------------------------------------------------------------------ physics
     @property

@@ -220,8 +220,11 @@ def test_lookup_schedule_interpolates_the_fis_table(method: str) -> None:
         got = np.asarray(f(e, ec))
         Q = sched.quantise(e, ec)
         np.testing.assert_allclose(got, np.asarray(table.map(2)(Q.T)).T, atol=1e-12)
-        exact = sched.fis.evaluate(Q)
-        assert np.all(np.abs(got - exact) / ranges <= table.max_error + 1e-12)
+        exact = sched.fis.evaluate(Q)  # the oracle: exact inference
+        # the documented bounds of the 97 x 97 tables (max_error is the check grid's maximum,
+        # a lower bound of the true one: the bounds carry 25 % margin over it)
+        bound = {"linear": [0.0030, 0.0030, 0.0068], "bspline": [0.0022, 0.0022, 0.0059]}
+        assert np.all(np.abs(got - exact) / ranges <= 1.25 * np.array(bound[method]))
 
 
 def test_lookup_method_is_checked() -> None:

@@ -373,12 +373,16 @@ def test_tabulate_outputs_share_one_spline_and_equal_separate_tables() -> None:
     for k in range(3):
         one, _ = tabulate(lambda r, k=k: _smooth(r)[:, k], [-2.0, -1.0], [2.0, 1.0], (9, 7))
         np.testing.assert_allclose(_eval(both, X)[:, k], _eval(one, X)[:, 0], atol=1e-13)
-    # inputs saturate to the box; a non-finite input gives NaN, never a number (which the
-    # virtual machine's regularity check turns into an error)
+    # inputs saturate to the box; a non-finite input is refused (numbers) or gives NaN (in a
+    # compiled graph), never a plausible number
     out = np.asarray(both(ca.DM([5.0, -9.0]))).ravel()
     np.testing.assert_allclose(out, _smooth(np.array([[2.0, -1.0]]))[0], atol=1e-12)
-    with pytest.raises(RuntimeError, match="nan detected"):
-        both(ca.DM([np.nan, 0.0]))
+    with pytest.raises(InputError, match="input 'x1' is nan"):
+        both(np.array([np.nan, 0.0]))
+    x = ca.SX.sym("x", 2)
+    g = compile_function(ca.Function("g", [x], [both(x)])) if c_compiler() else None
+    if g is not None:
+        assert np.all(np.isnan(np.asarray(g([np.nan, 0.0]))))
 
 
 @pytest.mark.parametrize(
@@ -391,6 +395,8 @@ def test_tabulate_outputs_share_one_spline_and_equal_separate_tables() -> None:
         (lambda r: _smooth(r)[:-1], [0.0, 0.0], [1.0, 1.0], (5, 5), "evaluate must return"),
         (lambda r: _smooth(r) / 0.0, [0.0, 0.0], [1.0, 1.0], (5, 5), "non-finite values"),
         (_smooth, [0.0, 0.0], [1.0, 1.0], (3000, 3000), "MAX_LOOKUP_POINTS"),
+        (_smooth, [0.0, 0.0], [1.0, 1.0], (5.0, 5), "points must be integers"),
+        (_smooth, [0.0, 0.0], [1.0, 1.0], (True, 5), "points must be integers"),
     ],
 )
 def test_tabulate_refuses_bad_input(evaluate, lower, upper, points, match) -> None:

@@ -152,6 +152,22 @@ def test_map_rows_against_numpy(fresh_cache, jit: bool, n: int) -> None:
 
 
 @needs_cc
+def test_map_rows_second_use_counts_across_processes(fresh_cache, monkeypatch) -> None:
+    # An identical Function built again (here: as a new process would, memos emptied) is its
+    # second use: compiled then, because the first use left a marker in the cache.
+    import hedgedyn._jit as jit_module
+
+    X, Y, P = np.ones((10, 3)), np.ones((10, 1)), np.array([1.0, 2.0])
+    map_rows(_rows_probe(), X, Y, P, shared=(2,))
+    assert not list(fresh_cache.glob("rows_probe_rows_*.so"))
+    assert len(list(fresh_cache.glob("rows_probe_rows_*.used"))) == 1
+    monkeypatch.setattr(jit_module, "_LOADED", {})
+    monkeypatch.setattr(jit_module, "_ROW_MAPS", {})
+    map_rows(_rows_probe(), X, Y, P, shared=(2,))
+    assert len(list(fresh_cache.glob("rows_probe_rows_*.so"))) == 1
+
+
+@needs_cc
 def test_map_rows_compiles_on_second_use_or_from_the_cache(fresh_cache, monkeypatch) -> None:
     import hedgedyn._jit as jit_module
 
@@ -174,9 +190,65 @@ def test_map_rows_compiles_on_second_use_or_from_the_cache(fresh_cache, monkeypa
     assert jit_module._ROW_MAPS[(id(g), (2,), True)][2] is True
 
 
-def test_map_rows_refuses_wrong_shapes() -> None:
-    X, Y = np.zeros((5, 3)), np.zeros((4, 1))
-    with raises(ValueError, match="input 1 of rows_probe needs shape"):
-        map_rows(_rows_probe(), X, Y, np.zeros(2), shared=(2,), jit=False)
-    with raises(ValueError, match="input 2 of rows_probe needs shape"):
-        map_rows(_rows_probe(), X, np.zeros((5, 1)), np.zeros(3), shared=(2,), jit=False)
+def test_map_rows_refuses_bad_input() -> None:
+    f = _rows_probe()
+    X, Y, P = np.zeros((5, 3)), np.zeros((5, 1)), np.zeros(2)
+    with raises(ValueError, match="input 1 \\('i1'\\) of rows_probe needs shape \\(5, 1\\)"):
+        map_rows(f, X, np.zeros((4, 1)), P, shared=(2,), jit=False)
+    with raises(ValueError, match="input 0 .* needs shape \\(3, 3\\), got \\(3, 5\\)"):
+        map_rows(f, X.T.copy(), Y, P, shared=(2,), jit=False)  # transposed: refused
+    with raises(ValueError, match="input 2 .* needs shape \\(2,\\)"):
+        map_rows(f, X, Y, np.zeros(3), shared=(2,), jit=False)
+    with raises(ValueError, match="takes 3 inputs, got 2"):
+        map_rows(f, X, Y, jit=False)
+    with raises(ValueError, match="some but not all"):
+        map_rows(f, X[0], Y[0], P, shared=(0, 1, 2), jit=False)
+    bad = X.copy()
+    bad[3, 1] = np.nan
+    with raises(ValueError, match="input 0 \\('i0'\\) of rows_probe is not finite at row 3"):
+        map_rows(f, bad, Y, P, shared=(2,), jit=False)
+
+
+@pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_cc), False])
+def test_map_rows_evaluates_sparse_functions_densely(fresh_cache, jit: bool) -> None:
+    # A structural zero in an output (and a sparse input) must not shift the values after it.
+    x = ca.SX.sym("x", 3)
+    s = ca.SX.sym("s", ca.Sparsity.triplet(3, 1, [0, 2], [0, 0]))  # entry 1 structurally 0
+    f = ca.Function("sparse_probe", [x, s], [ca.vertcat(x[0], ca.SX(1, 1), x[2] + s[2]), s])
+    rng = np.random.default_rng(5)
+    X, S = rng.normal(size=(700, 3)), rng.normal(size=(700, 3))
+    for _ in range(2):
+        a, b = map_rows(f, X, S, jit=jit)
+        np.testing.assert_array_equal(a[:, 1], 0.0)
+        np.testing.assert_allclose(a[:, 0], X[:, 0], rtol=0, atol=0)
+        np.testing.assert_allclose(a[:, 2], X[:, 2] + S[:, 2], rtol=1e-15)
+        np.testing.assert_allclose(b, S * [1.0, 0.0, 1.0], rtol=0, atol=0)  # outside: dropped
+
+
+def test_map_rows_without_a_compiler_uses_the_virtual_machine(fresh_cache, monkeypatch) -> None:
+    monkeypatch.setenv("PATH", str(fresh_cache))  # no gcc, cc or clang there
+    f = _rows_probe()
+    X, Y, P = np.ones((10, 3)), np.ones((10, 1)), np.array([1.0, 2.0])
+    for _ in range(3):  # never a CompilerError: there is nothing to compile with
+        a, _, _ = map_rows(f, X, Y, P, shared=(2,))
+        np.testing.assert_allclose(a[0], [np.sin(1.0) + 1.0] * 3 + [6.0], rtol=1e-14)
+    assert not list(fresh_cache.glob("*.so"))
+
+
+@needs_cc
+def test_map_rows_falls_back_with_a_warning_when_the_compiler_fails(
+    fresh_cache, monkeypatch
+) -> None:
+    import hedgedyn._jit as jit_module
+    from hedgedyn.errors import HedgedynWarning
+
+    def broken(*args, **kwargs):
+        return subprocess.CompletedProcess(args, 1, "", "cc: fatal error: broken on purpose")
+
+    monkeypatch.setattr(jit_module.subprocess, "run", broken)
+    f = _rows_probe()
+    X, Y, P = np.ones((10, 3)), np.ones((10, 1)), np.array([1.0, 2.0])
+    map_rows(f, X, Y, P, shared=(2,))
+    with pytest.warns(HedgedynWarning, match="broken on purpose.*virtual machine"):
+        a, _, _ = map_rows(f, X, Y, P, shared=(2,))
+    np.testing.assert_allclose(a[0], [np.sin(1.0) + 1.0] * 3 + [6.0], rtol=1e-14)

@@ -53,10 +53,11 @@ def test_fpid_schedule_casadi_equals_its_python_schedule(arm, tuned) -> None:
 
 @pytest.mark.parametrize("name", ["FPID", "ANFIS-PID"])
 def test_lookup_schedules_are_within_their_measured_error(arm, tuned, name) -> None:
-    # The default CasADi form (97 x 97 B-spline tables) against exact evaluation in NumPy at
-    # random errors, as a fraction of each increment's spread over the samples: the FPID's
-    # table is within 0.22 / 0.22 / 0.59 % of each increment's universe (measured by
-    # Fis.to_lookup, tests/test_fuzzy_lookup.py); 1 % of the spread bounds both schedules.
+    # The default CasADi form (97 x 97 tables) against exact evaluation in NumPy at random
+    # errors, as a fraction of each increment's spread over the samples. The FPID's linear
+    # table is within 0.30 / 0.30 / 0.68 % of each increment's universe (Fis.to_lookup's
+    # measured error): 1 % of the spread bounds it. The ANFIS-PID's B-splines of smooth
+    # networks are within 1e-5 (measured 8.6e-6): 1e-4, so a coarser or linear table fails.
     ctrl = hd.paper.controller(name, arm, tuned=tuned)
     rng = np.random.default_rng(4)
     exact, table = [], []
@@ -68,7 +69,7 @@ def test_lookup_schedules_are_within_their_measured_error(arm, tuned, name) -> N
     spread = exact_a.max(axis=0) - exact_a.min(axis=0)
     assert np.all(spread > 0)
     worst = np.max(np.abs(table_a - exact_a).max(axis=0) / spread)
-    assert worst < 0.01, worst
+    assert worst < (0.01 if name == "FPID" else 1e-4), worst
     assert np.max(np.abs(table_a - exact_a)) > 0  # a table, not the exact form
 
 

@@ -189,6 +189,16 @@ def test_valid_prefix_cuts_at_the_first_non_finite_state() -> None:
     assert keep == slice(0, 3) and message is None  # only rows up to ``last`` are checked
     xs[3, 1] = np.nan
     keep, message = grid.valid_prefix(Plain(), t, xs, 4, raise_on_failure=False)
-    assert keep == slice(0, 4) and "non-finite" in message
+    # the non-finite row itself is not kept: a result holds no NaN
+    assert keep == slice(0, 3) and "non-finite" in message
+    assert np.all(np.isfinite(xs[keep]))
     with pytest.raises(SimulationError, match="non-finite"):
         grid.valid_prefix(Plain(), t, xs, 4, raise_on_failure=True)
+
+
+def test_kept_rows_keep_a_finite_offending_sample_and_drop_a_nan_one() -> None:
+    xs = np.zeros((6, 3))
+    xs[4] = 2e7  # e.g. a pressure above its limit: finite, shown to the user
+    assert grid.kept_rows(xs, 4) == slice(0, 5)
+    xs[4, 2] = np.inf
+    assert grid.kept_rows(xs, 4) == slice(0, 4)

@@ -475,7 +475,7 @@ def tabulate(
     *,
     method: Literal["bspline", "linear"] = "bspline",
     name: str = "table",
-) -> tuple[ca.Function, LookupTable]:
+) -> tuple[FisFunction, LookupTable]:
     """A lookup table of any vectorised function on a box, as a ``casadi.Function``.
 
     What :meth:`hedgedyn.fuzzy.Fis.to_lookup` builds for a fuzzy system, for a function given
@@ -483,14 +483,16 @@ def tabulate(
     returns ``(N, m)``. It is evaluated once at the points of the regular grid
     ``linspace(lower[i], upper[i], points[i])`` and interpolated (``"bspline"``: the cubic
     not-a-knot spline through the values, twice continuously differentiable; ``"linear"``:
-    multilinear). The Function (``x`` (d, 1) -> ``y`` (m, 1), named ``name``) saturates its
-    inputs to the box and gives NaN for a non-finite input (:func:`finite_guard`); it holds
+    multilinear). The Function (``x`` (d, 1) -> ``y`` (m, 1), named ``name``; a
+    :class:`FisFunction` whose inputs are named ``x1 .. xd``) saturates its inputs to the box;
+    called with numbers it refuses a non-finite input (:class:`~hedgedyn.errors.InputError`),
+    inside a graph it gives NaN for one (:func:`finite_guard`); it holds
     one CasADi B-spline node for all ``m`` outputs, so ``m`` outputs on one grid cost one
     spline evaluation instead of ``m``.
 
     Returns
     -------
-    (casadi.Function, LookupTable)
+    (FisFunction, LookupTable)
         The interpolating Function and its data (grid, values, knots, coefficients).
 
     Raises
@@ -503,6 +505,8 @@ def tabulate(
         raise InputError(f"lookup method must be one of {LOOKUP_METHODS}, got {method!r}")
     lo = np.asarray(lower, dtype=np.float64).ravel()
     hi = np.asarray(upper, dtype=np.float64).ravel()
+    if not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool) for p in points):
+        raise InputError(f"points must be integers, one per input, got {list(points)!r}")
     pts = [int(p) for p in points]
     d = lo.size
     if hi.size != d or len(pts) != d or d == 0:
@@ -554,7 +558,8 @@ def tabulate(
     y = finite_guard([x[i] for i in range(d)], inner(ca.vertcat(*xs)))
     f = ca.Function(name, [x], [y], ["x"], ["y"], {"regularity_check": True})
     table = LookupTable(method=method, grid=grid, values=values, knots=knots, coefficients=coef)
-    return f, table
+    # called with numbers, a non-finite input raises InputError naming it (not CasADi's error)
+    return FisFunction(f, name, [f"x{i + 1}" for i in range(d)]), table
 
 
 def build_lookup(

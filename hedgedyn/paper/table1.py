@@ -24,9 +24,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hedgedyn import _io
-
-if TYPE_CHECKING:  # pandas is imported by the functions that build frames (import stays fast)
-    import pandas as pd
 from hedgedyn.errors import InputError, InputTypeError, SimulationError
 from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, check_case, initial_state, reference
@@ -35,6 +32,9 @@ from hedgedyn.paper.data import CONTROLLERS, DT, T_FINAL, TABLE1, TABLE1_RATIOS_
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES, SimulationResult, simulate
 from hedgedyn.simulation.grid import sample_count
+
+if TYPE_CHECKING:  # pandas is imported by the functions that build frames (import stays fast)
+    import pandas as pd
 
 __all__ = [
     "Table1Result",

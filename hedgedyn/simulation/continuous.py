@@ -46,6 +46,7 @@ from hedgedyn.plant import IdasOptions
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
+    kept_rows,
     prepare_run,
     unpack_states,
 )
@@ -62,12 +63,14 @@ __all__ = [
 #: defaults but a looser absolute tolerance on the algebraic accelerations, 1e-3 rad/s^2
 #: instead of 1e-5. The accelerations are not integrated (each step solves for them from the
 #: states), so their tolerance only asks that IDAS predict them well from step to step; at
-#: 1e-5 rad/s^2 IDAS failed its error test at every other step near the friction's
-#: zero-velocity region (top case, 0.5-1 s: 3,780 failures in 4,131 steps) and took 1.4x more
-#: steps on the Table 1 runs. With 1e-3 every Table 1 MAE and RMSE stays within 1.1e-3
-#: relative of the same loop at rtol 1e-10 (it was within 2.7e-3 at 1e-5); values from 1e-5
-#: to 10 rad/s^2 gave the same metrics to 3e-3 (``docs/theory/performance.rst``,
-#: "Tolerances of the continuous engine").
+#: 1e-5 rad/s^2 that prediction limited the step wherever the joints accelerate or brake (top
+#: case, PID: 1.75-3 s and 8.5-9.25 s of the trajectory held 40 % of the steps and most of
+#: the 276 error-test failures), and the Table 1 runs took 1.3-1.4x more steps. With 1e-3
+#: every Table 1 MAE and RMSE stays within 1.2e-3 relative of the same loop at rtol 1e-10 (it
+#: was within 2.7e-3 at 1e-5); values from 1e-5 to 10 rad/s^2 gave the same metrics to 3e-3
+#: (``benchmarks/continuous_tolerances.py``; ``docs/theory/performance.rst``, "Tolerances of
+#: the continuous engine"). Options given to the engine replace these whole: to keep this
+#: tolerance, start from ``dataclasses.replace(DEFAULT_OPTIONS, reltol=...)``.
 DEFAULT_OPTIONS = IdasOptions(atol_acceleration=1e-3)
 
 #: IDAS statistics reported in the result.
@@ -189,7 +192,8 @@ def simulate_continuous(
         piecewise constant over each output interval.
     options : IdasOptions, optional
         IDAS tolerances (default :data:`DEFAULT_OPTIONS`; ``max_num_steps`` is per output
-        interval). Its
+        interval). Given options replace the defaults whole, the accelerations' 1e-3 rad/s^2
+        too: ``dataclasses.replace(DEFAULT_OPTIONS, ...)`` keeps it. Its
         ``jit`` field is not used here: see ``jit``.
     jit : bool or "auto"
         Generate the closed-loop DAE and its Jacobian to C, compile it once and cache it on
@@ -296,7 +300,7 @@ def _result(
         k, err = fail
         if raise_on_failure:
             raise err
-        keep, success, message = slice(0, k + 1), False, str(err)
+        keep, success, message = kept_rows(xa, k), False, str(err)
     t = t[keep]
     xs, xc = xa[keep, : plant.n_states], xa[keep, plant.n_states :]
     y = plant.outputs(xs)

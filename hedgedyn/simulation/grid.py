@@ -24,6 +24,7 @@ __all__ = [
     "check_positive",
     "disturbance_samples",
     "first_failure",
+    "kept_rows",
     "prepare_run",
     "sample_count",
     "unpack_states",
@@ -252,6 +253,12 @@ def first_failure(
     return None
 
 
+def kept_rows(xs: NDArray[np.float64], k: int) -> slice:
+    """The rows a failed run keeps, its first offending sample ``k`` being the last of them --
+    unless that sample is not finite: then it ends just before (a result holds no NaN)."""
+    return slice(0, k + 1) if bool(np.all(np.isfinite(xs[k]))) else slice(0, k)
+
+
 def valid_prefix(
     plant: Any,
     t: NDArray[np.float64],
@@ -274,7 +281,7 @@ def valid_prefix(
     k, err = fail
     if raise_on_failure:
         raise err
-    return slice(0, k + 1), str(err)
+    return kept_rows(xs, k), str(err)
 
 
 def unpack_states(

@@ -44,6 +44,7 @@ from hedgedyn.errors import InputError, SimulationError, SolverError, Unsupporte
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
+    kept_rows,
     prepare_run,
     unpack_states,
 )
@@ -386,7 +387,7 @@ def simulate_rk4(
         k, err = fail
         if raise_on_failure:
             raise err
-        keep, success, message = slice(0, k + 1), False, str(err)
+        keep, success, message = kept_rows(xs, k), False, str(err)
     parts = unpack_states(plant, xs[keep], u_all[keep])
     return SimulationResult(
         t=t[keep],

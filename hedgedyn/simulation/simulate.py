@@ -84,7 +84,9 @@ def simulate(
         (:mod:`~hedgedyn.simulation.rk4`; sensor models with a CasADi form).
     raise_on_failure : bool
         Raise :class:`~hedgedyn.errors.SimulationError` when the run fails (default);
-        otherwise return what was simulated with ``success=False`` and the message.
+        otherwise return what was simulated with ``success=False`` and the message: the
+        samples up to the first one that left physics (kept, so the violation shows) or up
+        to the last finite one (a result holds no NaN).
     **options
         Engine options: ``progress``, ``options`` (IDAS tolerances, ``"sampled"``);
         ``integrator``, ``substeps``, ``jit`` (``"rk4"``); ``options``, ``jit``
