@@ -361,10 +361,6 @@ class FeedforwardPID(LawController):
             return hit[0]
         return None
 
-    def _gains(self, k0: Any, e: Any, d: Any) -> Any:
-        sched = self.pid.schedule_casadi
-        return k0 if sched is None else k0 + sched(e, d)
-
     def _discrete_function(self) -> ca.Function:
         fn = self._cached("discrete")
         if fn is not None:
@@ -375,32 +371,10 @@ class FeedforwardPID(LawController):
         t, r = ca.SX.sym("t"), ca.SX.sym("r", 3 * n)
         y, p = ca.SX.sym("y", 3 * n), ca.SX.sym("p", 4 * n)
         k0 = ca.reshape(p[: 3 * n], n, 3).T
-        u_max = p[3 * n :]
         t_ff = t + 0.5 * dt if self.hold == "midpoint" else t
         u_ff = self.feedforward.function(t_ff)[0]
-        # the PID law of hedgedyn.control.pid, with the feedforward inside the saturation
-        integral, prev_e = s[:n], s[n : 2 * n]
-        deriv, windup, started = s[2 * n : 3 * n], s[3 * n : 4 * n], s[4 * n]
-        e = r[:n] - y[:n]
-        diff = e - ca.if_else(started > 0.5, prev_e, e)
-        if pid.derivative_filter is None:
-            d = diff / dt
-        else:
-            nf = pid.derivative_filter
-            d = (deriv + nf * diff) / (1.0 + nf * dt)
-        k = self._gains(k0, e, d)
-        kp, ki, kd = k[0, :].T, k[1, :].T, k[2, :].T
-        integ = integral + dt * ki * e
-        if pid.anti_windup == "back-calculation":
-            integ = integ + dt * pid.kb * windup
-        v = u_ff + kp * e + integ + kd * d
-        u = ca.fmin(ca.fmax(v, -u_max), u_max)
-        if pid.anti_windup == "clamping":
-            pushing = ca.logic_and(v != u, ca.sign(ki * e) == ca.sign(v))
-            integ = ca.if_else(pushing, integral, integ)
-            v = u_ff + kp * e + integ + kd * d
-            u = ca.fmin(ca.fmax(v, -u_max), u_max)
-        s_next = ca.vertcat(integ, e, d, u - v, 1.0)
+        # the PID's own law, with the feedforward inside the saturation
+        u, s_next, k = pid.discrete_terms(s, r[:n] - y[:n], k0, p[3 * n :], u_ff)
         fn = ca.Function(
             "ff_pid_law",
             [s, t, r, y, p],
@@ -422,30 +396,12 @@ class FeedforwardPID(LawController):
         t, r = ca.SX.sym("t"), ca.SX.sym("r", 3 * n)
         y, p = ca.SX.sym("y", 3 * n), ca.SX.sym("p", 4 * n)
         k0 = ca.reshape(p[: 3 * n], n, 3).T
-        u_max = p[3 * n :]
         u_ff = self.feedforward.function(t)[0]
-        integral = x[:n]
-        e = r[:n] - y[:n]
-        e_rate = r[n : 2 * n] - y[n : 2 * n]
-        if pid.derivative_filter is None:
-            d, xf_dot = e_rate, ca.SX(0, 1)
-        else:
-            xf = x[n:]
-            d, xf_dot = xf, pid.derivative_filter * (e_rate - xf)
-        k = self._gains(k0, e, d)
-        kp, ki, kd = k[0, :].T, k[1, :].T, k[2, :].T
-        v = u_ff + kp * e + integral + kd * d
-        u = ca.fmin(ca.fmax(v, -u_max), u_max)
-        i_dot = ki * e
-        if pid.anti_windup == "clamping":
-            pushing = ca.logic_and(v != u, ca.sign(ki * e) == ca.sign(v))
-            i_dot = ca.if_else(pushing, 0.0, i_dot)
-        elif pid.anti_windup == "back-calculation":
-            i_dot = i_dot + pid.kb * (u - v)
+        u, x_dot, k = pid.continuous_terms(x, r, y, k0, p[3 * n :], u_ff)
         fn = ca.Function(
             "ff_pid_ct_law",
             [x, t, r, y, p],
-            [u, ca.vertcat(i_dot, xf_dot), ca.vertcat(u_ff, ca.vec(k.T))],
+            [u, x_dot, ca.vertcat(u_ff, ca.vec(k.T))],
             ["x", "t", "r", "y", "p"],
             ["u", "x_dot", "log"],
         )

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -329,9 +330,28 @@ class PID:
             If the controller has a Python ``schedule`` but no ``schedule_casadi``.
         """
         self._require_casadi_schedule()
-        n, dt = self.n_joints, self.dt
+        n = self.n_joints
         s, e = ca.SX.sym("s", self.n_law_states), ca.SX.sym("e", n)
         k0, u_max = ca.SX.sym("k0", 3, n), ca.SX.sym("u_max", n)
+        u, s_next, k = self.discrete_terms(s, e, k0, u_max)
+        return ca.Function(
+            "pid_law",
+            [s, e, k0, u_max],
+            [u, s_next, k],
+            ["s", "e", "k0", "u_max"],
+            ["u", "s_next", "k"],
+        )
+
+    def discrete_terms(
+        self, s: ca.SX, e: ca.SX, k0: ca.SX, u_max: ca.SX, u_ff: Any = 0.0
+    ) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The sampled law as CasADi expressions: ``(u, s_next, k)`` of :meth:`casadi_law`.
+
+        ``u_ff`` (V, n or scalar) is added to the PID's output before the saturation, and the
+        anti-windup sees the sum (what a feedforward + PID controller such as
+        :class:`~hedgedyn.control.feedforward.FeedforwardPID` needs); 0 gives the PID itself.
+        """
+        n, dt = self.n_joints, self.dt
         integral, prev_e = s[:n], s[n : 2 * n]
         deriv, windup, started = s[2 * n : 3 * n], s[3 * n : 4 * n], s[4 * n]
         prev = ca.if_else(started > 0.5, prev_e, e)
@@ -348,21 +368,43 @@ class PID:
         integ = integral + dt * ki * e
         if self.anti_windup == "back-calculation":
             integ = integ + dt * self.kb * windup
-        v = kp * e + integ + kd * d
+        v = u_ff + kp * e + integ + kd * d
         u = ca.fmin(ca.fmax(v, -u_max), u_max)
         if self.anti_windup == "clamping":
             pushing = ca.logic_and(v != u, ca.sign(ki * e) == ca.sign(v))
             integ = ca.if_else(pushing, integral, integ)
-            v = kp * e + integ + kd * d
+            v = u_ff + kp * e + integ + kd * d
             u = ca.fmin(ca.fmax(v, -u_max), u_max)
-        s_next = ca.vertcat(integ, e, d, u - v, 1.0)
-        return ca.Function(
-            "pid_law",
-            [s, e, k0, u_max],
-            [u, s_next, k],
-            ["s", "e", "k0", "u_max"],
-            ["u", "s_next", "k"],
-        )
+        return u, ca.vertcat(integ, e, d, u - v, 1.0), k
+
+    def continuous_terms(
+        self, x: ca.SX, r: ca.SX, y: ca.SX, k0: ca.SX, u_max: ca.SX, u_ff: Any = 0.0
+    ) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The continuous law of :meth:`continuous_law` as CasADi expressions:
+        ``(u, x_dot, k)`` of the states ``x``, reference ``r`` and outputs ``y``.
+
+        ``u_ff`` (V) is added before the saturation, as in :meth:`discrete_terms`.
+        """
+        n = self.n_joints
+        integral = x[:n]
+        e = r[:n] - y[:n]
+        e_rate = r[n : 2 * n] - y[n : 2 * n]
+        if self.derivative_filter is None:
+            d, xf_dot = e_rate, ca.SX(0, 1)
+        else:
+            xf = x[n:]
+            d, xf_dot = xf, self.derivative_filter * (e_rate - xf)
+        k = k0 if self.schedule_casadi is None else k0 + self.schedule_casadi(e, d)
+        kp, ki, kd = k[0, :].T, k[1, :].T, k[2, :].T
+        v = u_ff + kp * e + integral + kd * d
+        u = ca.fmin(ca.fmax(v, -u_max), u_max)
+        i_dot = ki * e
+        if self.anti_windup == "clamping":
+            pushing = ca.logic_and(v != u, ca.sign(ki * e) == ca.sign(v))
+            i_dot = ca.if_else(pushing, 0.0, i_dot)
+        elif self.anti_windup == "back-calculation":
+            i_dot = i_dot + self.kb * (u - v)
+        return u, ca.vertcat(i_dot, xf_dot), k
 
     def discrete_law(self) -> DiscreteLaw:
         """The controller as a :class:`~hedgedyn.control.DiscreteLaw` (for the ``rk4`` engine).
@@ -442,29 +484,11 @@ class PID:
             t, r = ca.SX.sym("t"), ca.SX.sym("r", 3 * n)
             y, p = ca.SX.sym("y", 3 * n), ca.SX.sym("p", 4 * n)
             k0 = ca.reshape(p[: 3 * n], n, 3).T
-            u_max = p[3 * n :]
-            integral = x[:n]
-            e = r[:n] - y[:n]
-            e_rate = r[n : 2 * n] - y[n : 2 * n]
-            if self.derivative_filter is None:
-                d, xf_dot = e_rate, ca.SX(0, 1)
-            else:
-                xf = x[n:]
-                d, xf_dot = xf, self.derivative_filter * (e_rate - xf)
-            k = k0 if self.schedule_casadi is None else k0 + self.schedule_casadi(e, d)
-            kp, ki, kd = k[0, :].T, k[1, :].T, k[2, :].T
-            v = kp * e + integral + kd * d
-            u = ca.fmin(ca.fmax(v, -u_max), u_max)
-            i_dot = ki * e
-            if self.anti_windup == "clamping":
-                pushing = ca.logic_and(v != u, ca.sign(ki * e) == ca.sign(v))
-                i_dot = ca.if_else(pushing, 0.0, i_dot)
-            elif self.anti_windup == "back-calculation":
-                i_dot = i_dot + self.kb * (u - v)
+            u, x_dot, k = self.continuous_terms(x, r, y, k0, p[3 * n :])
             fn = ca.Function(
                 f"{self.name.lower().replace('-', '_')}_ct_law",
                 [x, t, r, y, p],
-                [u, ca.vertcat(i_dot, xf_dot), ca.vec(k.T)],
+                [u, x_dot, ca.vec(k.T)],
                 ["x", "t", "r", "y", "p"],
                 ["u", "x_dot", "log"],
             )

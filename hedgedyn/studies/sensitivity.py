@@ -77,59 +77,48 @@ class Factor:
     """What it is, with its unit."""
 
 
+def _per_joint(
+    name: str, field: str, description: str, joints: Sequence[int] = (1, 2, 3, 4)
+) -> Factor:
+    """The factor moving parameter ``field`` of every joint in ``joints`` together."""
+    return Factor(name, tuple(f"joint{j}.{field}" for j in joints), description)
+
+
 #: The assumed parameters, by kind (docs/theory/parameters.rst gives each range's source).
 FACTORS: tuple[Factor, ...] = (
     Factor("bulk_modulus", ("supply.bulk_modulus",), "effective oil bulk modulus (Pa)"),
-    Factor(
-        "volume",
-        tuple(f"joint{j}.volume" for j in range(1, 5)),
-        "total oil volume per actuator, V_t (m^3)",
-    ),
-    Factor(
-        "internal_leakage",
-        tuple(f"joint{j}.leakage" for j in range(1, 5)),
-        "internal leakage coefficient C_ip (m^3/(s Pa))",
-    ),
-    Factor(
+    _per_joint("volume", "volume", "total oil volume per actuator, V_t (m^3)"),
+    _per_joint("internal_leakage", "leakage", "internal leakage coefficient C_ip (m^3/(s Pa))"),
+    _per_joint(
         "external_leakage",
-        tuple(f"joint{j}.external_leakage" for j in range(1, 5)),
+        "external_leakage",
         "external leakage coefficient C_ep (m^3/(s Pa))",
     ),
-    Factor(
+    _per_joint(
         "viscous_damping",
-        tuple(f"joint{j}.viscous_damping" for j in range(1, 5)),
+        "viscous_damping",
         "actuator viscous damping B_c (N s/m; N m s/rad for a motor)",
     ),
-    Factor(
+    _per_joint(
         "valve_kc",
-        tuple(f"joint{j}.valve.flow_pressure_coefficient" for j in range(1, 5)),
+        "valve.flow_pressure_coefficient",
         "valve flow-pressure coefficient k_c (m^3/(s Pa))",
     ),
-    Factor(
-        "valve_flow",
-        tuple(f"joint{j}.valve.rated_flow" for j in range(1, 5)),
-        "valve rated flow (sets k_q, m^3/s)",
+    _per_joint("valve_flow", "valve.rated_flow", "valve rated flow (sets k_q, m^3/s)"),
+    _per_joint(
+        "coulomb_friction", "friction.coulomb", "Coulomb friction F_c (N; N m for a motor)"
     ),
-    Factor(
-        "coulomb_friction",
-        tuple(f"joint{j}.friction.coulomb" for j in range(1, 5)),
-        "Coulomb friction F_c (N; N m for a motor)",
-    ),
-    Factor(
+    _per_joint(
         "static_friction",
-        tuple(f"joint{j}.friction.static" for j in range(1, 5)),
+        "friction.static",
         "static (breakaway) friction F_s (N; N m for a motor)",
     ),
-    Factor(
+    _per_joint(
         "friction_smoothing",
-        tuple(f"joint{j}.friction.smoothing_velocity" for j in range(1, 5)),
+        "friction.smoothing_velocity",
         "friction smoothing speed v_eps (m/s or rad/s)",
     ),
-    Factor(
-        "piston_mass",
-        tuple(f"joint{j}.piston_mass" for j in (2, 3)),
-        "piston and rod mass (kg)",
-    ),
+    _per_joint("piston_mass", "piston_mass", "piston and rod mass (kg)", joints=(2, 3)),
     Factor("link_masses", (), "link point masses, scale in [0.8, 1.2] of the URDF's"),
 )
 
