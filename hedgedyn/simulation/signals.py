@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hedgedyn._checks import real_number
 from hedgedyn.errors import InputError, InputTypeError
 
 __all__ = [
@@ -23,7 +24,6 @@ __all__ = [
     "SensorModel",
     "SinusoidDisturbance",
     "StepDisturbance",
-    "finite_real",
     "joint_vector",
 ]
 
@@ -35,19 +35,9 @@ _N_JOINTS: Final[int] = 4
 _SENSORS: dict[str, ca.Function] = {}
 
 
-def finite_real(name: str, value: float) -> float:
-    """``value`` as a finite float, or an error naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputTypeError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise InputError(f"{name} must be finite, got {value!r}")
-    return v
-
-
 def _grid_size(dt: float, t_final: float) -> tuple[float, int]:
     """Checked ``dt`` and the number of grid points ``0, dt, ..., t_final``."""
-    step, end = finite_real("dt", dt), finite_real("t_final", t_final)
+    step, end = real_number(dt, "dt"), real_number(t_final, "t_final")
     if step <= 0 or end <= 0:
         raise InputError(f"dt and t_final must be positive, got dt={dt!r}, t_final={t_final!r}")
     return step, round(end / step) + 1
@@ -93,7 +83,7 @@ class StepDisturbance:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", joint_vector("amplitude", self.amplitude))
-        t = finite_real("time", self.time)
+        t = real_number(self.time, "time")
         if t < 0:
             raise InputError(f"time must be >= 0 s, got {self.time!r}")
         object.__setattr__(self, "time", t)
@@ -131,11 +121,11 @@ class SinusoidDisturbance:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", joint_vector("amplitude", self.amplitude))
-        f = finite_real("frequency", self.frequency)
+        f = real_number(self.frequency, "frequency")
         if f < 0:
             raise InputError(f"frequency must be >= 0 Hz, got {self.frequency!r}")
         object.__setattr__(self, "frequency", f)
-        object.__setattr__(self, "phase", finite_real("phase", self.phase))
+        object.__setattr__(self, "phase", real_number(self.phase, "phase"))
 
     def __call__(self, t: float) -> NDArray[np.float64]:
         """Disturbance torque (N m, shape (4,)) at time ``t`` (s)."""
@@ -213,7 +203,7 @@ class BandLimitedNoise:
         if np.any(self.std < 0):
             raise InputError(f"std must be >= 0 N m, got {self.std.tolist()}")
         self.dt, n = _grid_size(dt, t_final)
-        self.bandwidth = finite_real("bandwidth", bandwidth)
+        self.bandwidth = real_number(bandwidth, "bandwidth")
         nyquist = 0.5 / self.dt
         if not 0 < self.bandwidth < nyquist:
             raise InputError(
@@ -272,8 +262,8 @@ class SensorModel:
     def __init__(
         self, noise_std: float, resolution: float, *, t_final: float, dt: float, seed: int
     ) -> None:
-        self.noise_std = finite_real("noise_std", noise_std)
-        self.resolution = finite_real("resolution", resolution)
+        self.noise_std = real_number(noise_std, "noise_std")
+        self.resolution = real_number(resolution, "resolution")
         if self.noise_std < 0 or self.resolution < 0:
             raise InputError(
                 f"noise_std and resolution must be >= 0 rad, got {noise_std!r}, {resolution!r}"

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn import paper
+from hedgedyn._checks import real_number
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.hydraulic import ActuatorSet
@@ -58,7 +59,6 @@ from hedgedyn.simulation.signals import (
     SensorModel,
     SinusoidDisturbance,
     StepDisturbance,
-    finite_real,
     joint_vector,
 )
 
@@ -132,7 +132,7 @@ class Scenario:
         for f in fields(self):
             if f.name in ("case", "disturbance", "offset", "seed"):
                 continue
-            v = finite_real(f"Scenario.{f.name}", getattr(self, f.name))
+            v = real_number(getattr(self, f.name), f"Scenario.{f.name}")
             object.__setattr__(self, f.name, v)
         for name in ("sensor_noise", "sensor_resolution", "disturbance_time"):
             if getattr(self, name) < 0:
@@ -437,7 +437,7 @@ def sample_family(
         raise InputError(f"n must be a positive integer, got {n!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
-    t_final = finite_real("t_final", t_final)
+    t_final = real_number(t_final, "t_final")
     base: dict[str, Any] = {"case": case, **fam.fixed}
     key = [int(seed), *fam.name.encode()]
     if fam.dimension == 0:
@@ -485,10 +485,10 @@ def perturbed_params(
     ValueError
         If a factor is not finite, or makes a parameter invalid (e.g. a zero bulk modulus).
     """
-    b = finite_real("bulk_modulus", bulk_modulus)
-    fr = finite_real("friction", friction)
-    lk = finite_real("leakage", leakage)
-    vg = finite_real("valve_gain", valve_gain)
+    b = real_number(bulk_modulus, "bulk_modulus")
+    fr = real_number(friction, "friction")
+    lk = real_number(leakage, "leakage")
+    vg = real_number(valve_gain, "valve_gain")
     if not isinstance(params, HydraulicParams):
         raise InputTypeError(f"params must be HydraulicParams, got {type(params).__name__}")
     supply = replace(params.supply, bulk_modulus=params.supply.bulk_modulus * b)
@@ -518,7 +518,7 @@ def scaled_rigid_body(rigid_body: Any, mass_scale: float) -> Any:
     """
     import pinocchio as pin
 
-    s = finite_real("mass_scale", mass_scale)
+    s = real_number(mass_scale, "mass_scale")
     if s <= 0:
         raise InputError(f"mass_scale must be > 0, got {mass_scale!r}")
     model = pin.Model(rigid_body.pinocchio_model)
