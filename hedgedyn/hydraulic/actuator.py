@@ -320,18 +320,20 @@ class Actuator:
         """
         return dict(self._fn)
 
-    def _call(self, key: str, *args: Any) -> Any:
+    def _call(self, key: str, *args: Any, leading: tuple[int, ...] = ()) -> Any:
+        """``self._fn[key]`` of broadcast numeric arguments, shaped ``(*leading, *shape)``
+        (a float for scalars and one output), or of symbolic ones as CasADi returns it."""
         f = self._fn[key]
         if is_symbolic(*args):
             return f(*args)
         arrays = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in args))
         shape = arrays[0].shape
         if arrays[0].size == 0:
-            return np.empty(shape)
+            return np.empty((*leading, *shape))
         out = np.asarray(f(*(a.reshape(1, -1) for a in arrays)), dtype=np.float64)
-        if shape == ():
+        if shape == () and not leading:
             return float(out.reshape(()))
-        return out.reshape(shape)
+        return out.reshape((*leading, *shape))
 
     def length(self, theta: Any) -> Any:
         r"""Piston position :math:`y(\theta)` (m), Eq. (11); for a motor :math:`\theta` (rad)."""
@@ -449,16 +451,9 @@ class Actuator:
         return self._call("hydraulic_stiffness", theta)
 
     def _call2(self, key: str, *args: Any) -> Any:
+        """A two-chamber Function (two outputs per point: chambers 1 and 2)."""
         self._need(key)
-        f = self._fn[key]
-        if is_symbolic(*args):
-            return f(*args)
-        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in args))
-        shape = arrays[0].shape
-        if arrays[0].size == 0:
-            return np.empty((2, *shape))
-        out = np.asarray(f(*(a.reshape(1, -1) for a in arrays)), dtype=np.float64)
-        return out.reshape((2, *shape))
+        return self._call(key, *args, leading=(2,))
 
     def natural_frequency(self, theta: Any, link_inertia: Any) -> Any:
         r"""Hydraulic natural frequency :math:`\omega_h` (rad/s) of the joint on its own.
