@@ -394,7 +394,7 @@ class Structure:
     ) -> NDArray[np.float64]:
         """:math:`\\partial E/\\partial\\theta = \\sum_t (\\partial E/\\partial o_t)
         (\\partial o_t/\\partial\\theta)`, back through layers 5..1, shape (n_premise,)."""
-        D = (dE_do[:, None] * wbar * (f - out[:, None])) @ self._inc
+        D = dE_do[:, None] * self.strength_sensitivity(wbar, f, out)  # rows scale through @
         return np.einsum("nk,nk->k", D[:, self._param_mf], dlog)
 
     def design_jacobian_transpose(
