@@ -19,17 +19,18 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/: its sibling modules
+
+from engines import TIGHT  # the reference tolerances of benchmarks/engines.py
 
 import hedgedyn as hd
 from hedgedyn.plant import IdasOptions
 from hedgedyn.simulation.continuous import DEFAULT_OPTIONS
 
-#: The reference tolerances (as ``benchmarks/engines.py``).
-TIGHT = IdasOptions(
-    reltol=1e-10, atol_angle=1e-11, atol_velocity=1e-10, atol_torque=1e-7, atol_acceleration=1e-8
-)
 VARIANTS = (("default (1e-3 rad/s^2)", DEFAULT_OPTIONS), ("IdasOptions() (1e-5)", IdasOptions()))
 
 
