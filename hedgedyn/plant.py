@@ -64,6 +64,7 @@ __all__ = [
     "Modes",
     "PhysicsLimitError",
     "PhysicsViolation",
+    "check_tolerance_length",
 ]
 
 
@@ -171,6 +172,23 @@ class IdasOptions:
                 }
             )
         return opts
+
+
+def check_tolerance_length(abstolv: Any, n: int, what: str) -> None:
+    """Raise :class:`~hedgedyn.errors.InputError` unless ``abstolv`` has ``n`` positive
+    finite entries (one per differential and algebraic state of ``what``).
+
+    SUNDIALS' own examples check every tolerance vector against the problem size; CasADi
+    passes a short vector to IDAS unchecked, which then reads memory past its end.
+    """
+    tol = np.asarray(abstolv, dtype=float).ravel()
+    if tol.size != n:
+        raise InputError(
+            f"IDAS absolute-tolerance vector of {what} has {tol.size} entries, but the DAE has "
+            f"{n} states (differential and algebraic)"
+        )
+    if not np.all(np.isfinite(tol) & (tol > 0)):
+        raise InputError(f"IDAS absolute tolerances of {what} must be positive, got {tol}")
 
 
 class PhysicsLimitError(PhysicsError):
@@ -680,14 +698,34 @@ class HydraulicArm:
         options = options or IdasOptions()
         key = (float(dt), options)
         if key not in self._integrators:
-            opts = options.casadi_options(
-                self.n_joints, chamber_pressures=self.actuators.n_hydraulic_states == 2
-            )
+            opts = self.integrator_options(options)
             with scratch_dir():
                 self._integrators[key] = ca.integrator(
                     "arm", "idas", self._dae_sx, 0.0, float(dt), opts
                 )
         return self._integrators[key]
+
+    def integrator_options(self, options: IdasOptions | None = None) -> dict[str, Any]:
+        """The ``casadi.integrator`` options of this arm's DAE, tolerances per state.
+
+        The absolute-tolerance vector ``abstolv`` follows this arm's state layout (pressure
+        torques or chamber pressures, then the algebraic accelerations) and its length is
+        checked against the DAE's ``n_states + n_joints`` entries: CasADi does not check it,
+        and IDAS reads past the end of a short vector (uninitialised weights can make its
+        initial-condition search loop for ever).
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            If the vector does not match the DAE (a subclass with another layout must
+            override this method).
+        """
+        options = options or IdasOptions()
+        opts = options.casadi_options(
+            self.n_joints, chamber_pressures=self.actuators.n_hydraulic_states == 2
+        )
+        check_tolerance_length(opts["abstolv"], self.n_states + self.n_joints, "the arm's DAE")
+        return opts
 
     def sampler(self, dt: float, *, options: IdasOptions | None = None) -> IdasSampler:
         """A one-sample stepper (the ``"sampled"`` engine and open-loop runs)."""

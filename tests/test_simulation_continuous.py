@@ -187,3 +187,45 @@ def test_continuous_law_validation() -> None:
         ContinuousLaw(f, [0.5], [], atol=[-1.0])
     with pytest.raises(InputError, match=r"s_next|elements"):
         ContinuousLaw(f, [0.5, 1.0], [])
+
+
+def test_tolerance_vector_follows_the_state_layout() -> None:
+    # The two-chamber arm has 16 differential states (q, qd, p1, p2) and 4 accelerations:
+    # its IDAS tolerance vector must have 20 entries, pressures at atol_pressure (Pa).
+    for model, n_x in (("load-pressure", 12), ("two-chamber", 16)):
+        arm = hd.HydraulicArm.default(cylinder_model=model)
+        tol = np.asarray(arm.integrator_options(IdasOptions())["abstolv"])
+        assert tol.size == n_x + 4 == arm.n_states + arm.n_joints
+        assert np.all(tol[-4:] == IdasOptions().atol_acceleration)
+    assert np.all(tol[8:16] == IdasOptions().atol_pressure)
+
+
+def test_a_short_tolerance_vector_is_refused() -> None:
+    from hedgedyn.plant import check_tolerance_length
+
+    with pytest.raises(InputError, match="has 16 entries, but the DAE has 20 states"):
+        check_tolerance_length(np.ones(16), 20, "the arm's DAE")
+    with pytest.raises(InputError, match="must be positive"):
+        check_tolerance_length([1.0, 0.0], 2, "x")
+
+
+@pytest.mark.timeout(120)
+def test_two_chamber_model_runs_on_the_continuous_engine() -> None:
+    # Before the tolerance vector followed the layout, IDAS read 4 uninitialised tolerances
+    # here and hung in its initial-condition search, failed at t = 0 or "succeeded" unchecked.
+    # Oracle: the rk4 engine (explicit RK4 of the same plant's rates, no IDAS) on 1 s.
+    arm = hd.HydraulicArm.default(cylinder_model="two-chamber")
+    ref = hd.paper.reference("top")
+    x0 = hd.paper.initial_state("top", arm)
+    gains = PIDGains(
+        kp=[100.0, 60.0, 25.0, 20.0], ki=[2000.0, 800.0, 150.0, 350.0], kd=[0.2, 0.2, 1.0, 0.01]
+    )
+    pid = PID(gains, dt=1e-3, u_max=arm.rated_voltage, name="PID")
+    res = hd.simulate(arm, pid, ref, t_final=1.0, x0=x0)
+    assert res.success and res.x.shape == (1001, 16)
+    assert res.stats["nsteps"] > 0
+    rk4 = hd.simulate(arm, pid, ref, t_final=1.0, x0=x0, engine="rk4")
+    # continuous vs sampled law: the 1 ms hold of the sampled engines moves the metrics by
+    # well under 1 % on this trajectory (performance docs); the angles agree to 1e-4 rad
+    assert np.max(np.abs(res.q - rk4.q)) < 1e-4
+    np.testing.assert_allclose(res.metrics().mae, rk4.metrics().mae, rtol=0.02)

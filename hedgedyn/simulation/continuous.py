@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, map_rows, scratch_dir
 from hedgedyn.control import ContinuousLaw
 from hedgedyn.errors import InputError, SimulationError, SolverError, UnsupportedControllerError
-from hedgedyn.plant import IdasOptions
+from hedgedyn.plant import IdasOptions, check_tolerance_length
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
@@ -363,13 +363,17 @@ def _integrator(
     if hit is not None and hit[1] is law.function and hit[2] is reference and hit[3] is d_expr:
         return hit[0], hit[4]
     dae, n_c = closed_loop_dae(plant, law, reference, t, grid.r, disturbance_expr=d_expr)
-    n = plant.n_joints
-    opts = options.casadi_options(n)
+    opts = plant.integrator_options(options)
     for k in ("jit", "compiler", "jit_name", "jit_cleanup", "jit_options"):
         opts.pop(k, None)
     abstol = list(opts["abstolv"])
     nx = plant.n_states
     opts["abstolv"] = abstol[:nx] + [float(a) for a in law.atol] + abstol[nx:]
+    check_tolerance_length(
+        opts["abstolv"],
+        dae["x"].numel() + dae["z"].numel(),
+        f"the closed loop of {type(plant).__name__} and {law.x0.size} controller states",
+    )
     S = type(dae["x"])
     u_in = dae.get("u", S(0, 1))
     oracle = ca.Function(
