@@ -25,10 +25,11 @@ All quantities are SI: rad and m for :math:`\\theta` (prismatic joints in m), N 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import casadi as ca
 import numpy as np
@@ -39,11 +40,16 @@ from hedgedyn._resources import urdf_path
 from hedgedyn.errors import DataNotFoundError, InputError, InputTypeError
 
 __all__ = [
+    "INERTIAL_FIELDS",
     "STANDARD_GRAVITY",
+    "ParametricDynamics",
     "PointMassArm",
     "RigidBodyModel",
     "SymbolicDynamics",
     "UnsupportedModelError",
+    "inertial_parameters",
+    "kinematic_key",
+    "with_inertial_parameters",
 ]
 
 #: Magnitude of gravity (m/s^2) along the negative base z axis. The seed paper gives no value;
@@ -125,9 +131,9 @@ class _Joint:
     axis: NDArray[np.float64]  # (3,) unit axis in the joint frame
     rotation: NDArray[np.float64]  # (3, 3) placement rotation in the parent joint frame
     translation: NDArray[np.float64]  # (3,) placement translation in the parent joint frame
-    mass: float  # kg
-    first_moment: NDArray[np.float64]  # (3,) m c, kg m, in the joint frame
-    rotational_inertia: NDArray[np.float64]  # (3, 3) about the joint-frame origin, kg m^2
+    mass: Any  # kg (a float, or an SX symbol in the parametric twin)
+    first_moment: Any  # (3,) m c, kg m, in the joint frame (array or SX)
+    rotational_inertia: Any  # (3, 3) about the joint-frame origin, kg m^2 (array or SX)
     armature: float  # kg m^2 (or kg), added to the diagonal of M as Pinocchio does
 
 
@@ -191,8 +197,11 @@ def _joints_of(model: pin.Model) -> tuple[_Joint, ...]:
 # --------------------------------------------------------------------------------------------
 
 
-def _dm(a: NDArray[np.float64]) -> ca.DM:
-    """A constant with its exact zeros made structural, so that SX products skip them."""
+def _dm(a: Any) -> Any:
+    """A constant with its exact zeros made structural, so that SX products skip them; a
+    CasADi symbol (a parametric inertia) passes through unchanged."""
+    if isinstance(a, (ca.SX, ca.MX)):
+        return a
     return ca.sparsify(ca.DM(a))
 
 
@@ -533,6 +542,201 @@ class SymbolicDynamics:
                 "potential_energy",
             )
         }
+
+
+# --------------------------------------------------------------------------------------------
+# inertial parameters as inputs: the parametric twin
+# --------------------------------------------------------------------------------------------
+
+#: Inertial parameters of one link, in the order of :func:`inertial_parameters`: the mass (kg),
+#: the centre of mass in the joint frame (m) and the rotational inertia about the centre of mass
+#: in the joint frame (kg m^2), as in a URDF ``<inertial>`` element.
+INERTIAL_FIELDS: Final[tuple[str, ...]] = (
+    "mass",
+    "com_x",
+    "com_y",
+    "com_z",
+    "ixx",
+    "ixy",
+    "ixz",
+    "iyy",
+    "iyz",
+    "izz",
+)
+
+
+def _link_names(model: pin.Model) -> list[str]:
+    """The name of the body carried by each joint (its first BODY frame), else the joint's."""
+    names = []
+    for i in range(1, model.njoints):
+        body = [
+            f.name
+            for f in model.frames
+            if f.parentJoint == i and f.type == pin.FrameType.BODY and f.name != model.names[i]
+        ]
+        names.append(body[0] if body else model.names[i])
+    return names
+
+
+def inertial_parameters(model: pin.Model) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+    """Names and values of the inertial parameters of every link of ``model``.
+
+    Ten per moving link, :data:`INERTIAL_FIELDS`, named ``"<link>.<field>"`` (``"link2.mass"``,
+    ``"link2.com_x"``, ``"link2.ixy"``): SI units (kg, m, kg m^2).
+
+    Returns
+    -------
+    names : tuple of str
+    values : ndarray, shape (10 * nq,)
+    """
+    names: list[str] = []
+    values: list[float] = []
+    for i, link in enumerate(_link_names(model), start=1):
+        Y = model.inertias[i]
+        c = np.asarray(Y.lever, dtype=float)
+        inertia = np.asarray(Y.inertia, dtype=float)
+        values += [float(Y.mass), *c.tolist()]
+        values += [inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2]]
+        values += [inertia[2, 2]]
+        names += [f"{link}.{f}" for f in INERTIAL_FIELDS]
+    return tuple(names), np.asarray(values, dtype=float)
+
+
+def with_inertial_parameters(model: pin.Model, changes: Mapping[str, float]) -> pin.Model:
+    """A copy of ``model`` with the inertial parameters ``changes`` (names of
+    :func:`inertial_parameters`) replaced, validated.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On an unknown name, a non-finite value, a mass that is not positive or a rotational
+        inertia that is not positive definite (naming the link and the value).
+    """
+    names, values = inertial_parameters(model)
+    index = {name: k for k, name in enumerate(names)}
+    vals = values.copy()
+    for name, value in changes.items():
+        if name not in index:
+            raise InputError(
+                f"unknown inertial parameter {name!r}; expected '<link>.<field>' with a link of "
+                f"{sorted({n.split('.')[0] for n in names})} and a field of {INERTIAL_FIELDS}"
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            raise InputTypeError(
+                f"inertial parameter {name!r} must be a real number, got {value!r}"
+            )
+        if not np.isfinite(value):
+            raise InputError(f"inertial parameter {name!r} must be finite, got {value!r}")
+        vals[index[name]] = float(value)
+    out = pin.Model(model)
+    n = len(INERTIAL_FIELDS)
+    links = _link_names(model)
+    for i in range(1, model.njoints):
+        m, cx, cy, cz, ixx, ixy, ixz, iyy, iyz, izz = vals[(i - 1) * n : i * n]
+        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if not m > 0:
+            raise InputError(f"{links[i - 1]}.mass must be positive (kg), got {m!r}")
+        if not np.all(np.linalg.eigvalsh(inertia) > 0):
+            raise InputError(
+                f"the rotational inertia of {links[i - 1]} must be positive definite, got "
+                f"{inertia.tolist()} kg m^2"
+            )
+        out.inertias[i] = pin.Inertia(float(m), np.array([cx, cy, cz]), inertia)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class ParametricDynamics:
+    r"""The rigid-body dynamics with the inertial parameters as a symbolic input.
+
+    The same recursive Newton-Euler and composite-rigid-body algorithms as
+    :class:`SymbolicDynamics` on the model's kinematic constants (joint placements, axes,
+    parents, armature, gravity); the links' inertias are the entries of ``pi``
+    (:func:`inertial_parameters`). One twin serves every model of the same kinematic tree.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Names of the entries of ``pi``.
+    mass_matrix : casadi.Function
+        ``M(q, pi) -> [M]``.
+    bias : casadi.Function
+        ``bias(q, v, pi) -> [b]``: :math:`C\dot\theta + G`.
+    gravity : casadi.Function
+        ``G(q, pi) -> [G]``.
+    inverse_dynamics : casadi.Function
+        ``inverse_dynamics(q, v, a, pi) -> [tau]``.
+    """
+
+    names: tuple[str, ...]
+    mass_matrix: ca.Function
+    bias: ca.Function
+    gravity: ca.Function
+    inverse_dynamics: ca.Function
+
+    @classmethod
+    def from_model(cls, model: pin.Model) -> ParametricDynamics:
+        """Write the dynamics of a Pinocchio model with its inertias as an input ``pi``."""
+        joints = _joints_of(model)
+        names, _ = inertial_parameters(model)
+        n = len(joints)
+        nf = len(INERTIAL_FIELDS)
+        pi = ca.SX.sym("pi", nf * n)
+        sym_joints = []
+        for i, j in enumerate(joints):
+            m, cx, cy, cz, ixx, ixy, ixz, iyy, iyz, izz = ca.vertsplit(pi[i * nf : (i + 1) * nf])
+            c = ca.vertcat(cx, cy, cz)
+            I_c = ca.blockcat([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+            # about the joint-frame origin: I_o = I_c + m (c.c 1 - c c^T) (parallel axes)
+            I_o = I_c + m * (ca.dot(c, c) * ca.SX.eye(3) - c @ c.T)
+            sym_joints.append(
+                _Joint(
+                    name=j.name,
+                    parent=j.parent,
+                    prismatic=j.prismatic,
+                    axis=j.axis,
+                    rotation=j.rotation,
+                    translation=j.translation,
+                    mass=m,
+                    first_moment=m * c,
+                    rotational_inertia=I_o,
+                    armature=j.armature,
+                )
+            )
+        jt = tuple(sym_joints)
+        g = np.asarray(model.gravity.linear, dtype=np.float64)
+        q, v, a = (ca.SX.sym(k, n) for k in ("q", "v", "a"))
+        zero = ca.SX(n, 1)
+        X = _placements(jt, q)
+
+        def fn(name: str, ins: dict[str, ca.SX], out: tuple[str, ca.SX]) -> ca.Function:
+            return ca.Function(name, [*ins.values(), pi], [ca.cse(out[1])], [*ins, "pi"], [out[0]])
+
+        return cls(
+            names=names,
+            mass_matrix=fn("M", {"q": q}, ("M", _crba(jt, X))),
+            bias=fn("bias", {"q": q, "v": v}, ("b", _rnea(jt, X, v, zero, g))),
+            gravity=fn("G", {"q": q}, ("G", _rnea(jt, X, zero, zero, g))),
+            inverse_dynamics=fn(
+                "inverse_dynamics", {"q": q, "v": v, "a": a}, ("tau", _rnea(jt, X, v, a, g))
+            ),
+        )
+
+
+def kinematic_key(model: pin.Model) -> tuple[Any, ...]:
+    """What the :class:`ParametricDynamics` of ``model`` depends on: joint types, parents,
+    axes, placements, armature and gravity (not the inertias). Equal keys, equal twins."""
+    parts: list[Any] = [np.asarray(model.gravity.linear, dtype=float).tobytes()]
+    for j in _joints_of(model):
+        parts += [
+            j.parent,
+            j.prismatic,
+            j.axis.tobytes(),
+            j.rotation.tobytes(),
+            j.translation.tobytes(),
+            float(j.armature),
+        ]
+    return tuple(parts)
 
 
 # --------------------------------------------------------------------------------------------

@@ -52,6 +52,7 @@ __all__ = [
     "ValveParams",
     "default_params_path",
     "load_params",
+    "symbolic_params",
 ]
 
 #: File name of the default parameter set inside ``hedgedyn/data``.
@@ -439,6 +440,37 @@ class HydraulicParams:
         return HydraulicParams(
             supply=supply, actuators=tuple(acts), ranges=dict(self.ranges), sources=sources
         )
+
+
+def symbolic_params(template: HydraulicParams, values: Mapping[str, Any]) -> HydraulicParams:
+    """A copy of ``template`` whose numeric fields are ``values[name]`` (dotted names of
+    :meth:`HydraulicParams.names`), **not validated**: for building CasADi expressions in
+    which the parameters are symbols (the parametric plant of :mod:`hedgedyn.plant`).
+
+    The values may be CasADi ``SX`` scalars; a name missing from ``values`` keeps the
+    template's number. Never simulate such a set directly: numeric sets come from
+    :func:`load_params` or :meth:`HydraulicParams.with_values`, which validate.
+    """
+
+    def build(obj: Any, prefix: str) -> Any:
+        out = object.__new__(type(obj))
+        for f in fields(obj):
+            value = getattr(obj, f.name)
+            if "unit" in f.metadata:
+                value = values.get(f"{prefix}{f.name}", value)
+            elif f.name in ("valve", "friction"):
+                value = build(value, f"{prefix}{f.name}.")
+            object.__setattr__(out, f.name, value)
+        return out
+
+    supply = build(template.supply, "supply.")
+    acts = tuple(build(a, f"joint{i + 1}.") for i, a in enumerate(template.actuators))
+    out = object.__new__(HydraulicParams)
+    object.__setattr__(out, "supply", supply)
+    object.__setattr__(out, "actuators", acts)
+    object.__setattr__(out, "ranges", template.ranges)
+    object.__setattr__(out, "sources", template.sources)
+    return out
 
 
 def _replace_tree(obj: Any, changes: Mapping[str, Any]) -> Any:

@@ -314,7 +314,9 @@ class PinocchioHydraulicArm(HydraulicArm):
         r"""Rigid-body torques by Pinocchio: :class:`RneaCallback` called on ``MX`` symbols."""
         return self.rnea(q, qd, qdd)
 
-    def integrator(self, dt: float, *, options: IdasOptions | None = None) -> ca.Function:
+    def integrator(
+        self, dt: float, *, options: IdasOptions | None = None, parametric: bool = False
+    ) -> ca.Function:
         """An IDAS integrator over ``dt`` (s), as :meth:`HydraulicArm.integrator`, without JIT.
 
         A DAE that calls Python cannot be compiled, so ``options.jit == "auto"`` is resolved to
@@ -333,4 +335,4 @@ class PinocchioHydraulicArm(HydraulicArm):
             )
         if options.jit == "auto":
             options = dataclasses.replace(options, jit=False)
-        return super().integrator(dt, options=options)
+        return super().integrator(dt, options=options, parametric=parametric)

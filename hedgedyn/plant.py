@@ -42,7 +42,9 @@ Units: rad, rad/s, rad/s^2, N m, Pa, m^3/s, V.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -51,11 +53,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn._jit import c_compiler, map_rows, scratch_dir
-from hedgedyn.dynamics import RigidBodyModel
+from hedgedyn.dynamics import (
+    ParametricDynamics,
+    RigidBodyModel,
+    inertial_parameters,
+    kinematic_key,
+    with_inertial_parameters,
+)
 from hedgedyn.errors import InputError, InputTypeError, PhysicsError, SimulationError
 from hedgedyn.hydraulic import Actuator, ActuatorSet, CylinderModel
 from hedgedyn.hydraulic.valve import ValveModel
-from hedgedyn.params import HydraulicParams, load_params
+from hedgedyn.params import HydraulicParams, load_params, symbolic_params
 
 __all__ = [
     "HydraulicArm",
@@ -64,7 +72,9 @@ __all__ = [
     "Modes",
     "PhysicsLimitError",
     "PhysicsViolation",
+    "PlantStructure",
     "check_tolerance_length",
+    "plant_structure",
 ]
 
 
@@ -349,14 +359,15 @@ class IdasSampler:
     options : IdasOptions
     """
 
-    __slots__ = ("_F", "_arm", "_calls", "_stats", "_z", "dt")
+    __slots__ = ("_F", "_arm", "_calls", "_stats", "_theta", "_z", "dt")
 
     def __init__(self, arm: HydraulicArm, dt: float, options: IdasOptions) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive sampling period in s, got {dt!r}")
         self.dt = float(dt)
         self._arm = arm
-        self._F = arm.integrator(dt, options=options)
+        self._F = arm.integrator(dt, options=options, parametric=True)
+        self._theta = arm.parameter_vector
         self._z: NDArray[np.float64] | None = None
         self._stats = dict.fromkeys(_SUMMED_STATS, 0)
         self._calls = 0
@@ -379,7 +390,7 @@ class IdasSampler:
         n = self._arm.n_joints
         self._arm.check_stroke(x[:n], t)
         z0 = self._z if self._z is not None else np.zeros(n)
-        p = np.concatenate([u, tau_d])
+        p = np.concatenate([u, tau_d, self._theta])
         try:
             out = self._F(x0=x, z0=z0, p=p)
         except RuntimeError as exc:
@@ -409,6 +420,267 @@ def _idas_message(exc: BaseException) -> str:
         if "IDA" in line or "idas" in line.lower():
             return line.strip()
     return text.splitlines()[-1] if text else type(exc).__name__
+
+
+class PlantStructure:
+    """What every arm of one structure shares: its DAE and functions with the parameters as
+    an input, and the engines' compiled loops (STYLE lesson 13: build once, solve for many).
+
+    A structure is the rigid body's kinematic tree (joint types, axes, placements), the
+    actuators' kinds and models (cylinder model, valve model, saturation, piston dynamics,
+    orientation) and the parameter names; the parameter vector :math:`\theta` (SI units,
+    :attr:`parameter_names`) is an input of every Function here. Arms of equal structure get
+    the same object (:func:`plant_structure`), so a perturbed plant, a sweep row or a gradient
+    reuses everything compiled for the first.
+
+    Every Function takes ``theta`` as its last input: ``dae_function(x, z, p, theta) -> (ode,
+    alg)`` with ``p = (u, tau_d)``, ``acc(x, p, theta)``, ``rates(x, u, tau_d, theta)``,
+    ``outputs(x, theta)``, ``tau(x, theta)``, ``pressures(x, theta)``, ``signals(x, u,
+    theta)``. A non-parametric structure (a rigid body that is not the symbolic twin, e.g.
+    Pinocchio in the loop) belongs to one arm and has an empty ``theta``.
+    """
+
+    def __init__(self, arm: HydraulicArm, key: tuple[Any, ...], parametric: bool) -> None:
+        n = arm.n_joints
+        self.key = key
+        self.parametric = parametric
+        self.symbol_type = arm.symbol_type
+        acts_num = arm.actuators
+        k = acts_num.n_hydraulic_states
+        self.n_hydraulic_states = k
+        self.cylinder_model = acts_num.cylinder_model
+        if parametric:
+            hp = arm.hydraulic_params
+            hyd_names = tuple(hp.names())
+            dyn = _parametric_dynamics(arm.rigid_body)
+            rb_names = dyn.names
+        else:
+            hyd_names, rb_names = (), ()
+        self.hydraulic_names = hyd_names
+        self.inertial_names = rb_names
+        self.parameter_names: tuple[str, ...] = hyd_names + rb_names
+        nh, nr = len(hyd_names), len(rb_names)
+        th_sx = ca.SX.sym("theta", nh + nr)
+        if parametric:
+            sym = symbolic_params(hp, dict(zip(hyd_names, ca.vertsplit(th_sx[:nh]), strict=True)))
+            a0 = acts_num.actuators[0]
+            acts = ActuatorSet.from_params(
+                sym,
+                valve_model=a0.valve.model,
+                saturation=a0.valve.saturation,
+                piston_dynamics=a0.piston_dynamics,
+                cylinder_model=acts_num.cylinder_model,
+                orientations=[a.orientation for a in acts_num.actuators],
+            )
+            pi = th_sx[nh:]
+
+            def mass_matrix(q: Any) -> Any:
+                return dyn.mass_matrix(q, pi)
+
+            def bias(q: Any, w: Any) -> Any:
+                return dyn.bias(q, w, pi)
+
+        else:
+            acts = acts_num
+            twin = arm.rigid_body.symbolic
+            mass_matrix, bias = twin.mass_matrix, twin.bias
+        self.actuators = acts
+        free = {"allow_free": False}
+        # ---- the DAE (symbol type of the arm: SX, or MX for a rigid body that calls Python)
+        S = self.symbol_type
+        nhs = k * n
+        q, w, h = S.sym("q", n), S.sym("qd", n), S.sym("tau" if k == 1 else "p", nhs)
+        a = S.sym("qdd", n)
+        u, tau_d = S.sym("u", n), S.sym("tau_d", n)
+        theta = th_sx if S is ca.SX else S.sym("theta", nh + nr)
+        x = ca.vertcat(q, w, h)
+        p = ca.vertcat(u, tau_d)
+        # the SX pieces as Functions of theta, called on the DAE's symbols (inlined for SX)
+        xs_, us_, ds_, fs_ = (
+            ca.SX.sym("x", (2 + k) * n),
+            ca.SX.sym("u", n),
+            ca.SX.sym("tau_d", n),
+            ca.SX.sym("friction", n),
+        )
+        qs, ws, hs = xs_[:n], xs_[n : 2 * n], xs_[2 * n :]
+        h_dot_s, refl_s, loss_s = acts.function(qs, ws, hs, us_)
+        hyd_fn = ca.Function("hydraulics", [xs_, us_, th_sx], [h_dot_s, refl_s, loss_s], free)
+        h_dot, refl, loss = hyd_fn(x, u, theta)
+        if parametric:
+            rigid = dyn.inverse_dynamics(q, w, a, theta[nh:])
+        else:
+            rigid = arm.rigid_inverse_dynamics(q, w, a)
+        taus = acts.torque_function(qs, hs)
+        tau_fn = ca.Function("tau", [xs_, th_sx], [taus], ["x", "theta"], ["tau"], free)
+        alg = rigid + refl * a + loss + tau_d - tau_fn(x, theta)
+        ode = ca.vertcat(w, a, h_dot)
+        self.dae = {"x": x, "z": a, "p": p, "theta": theta, "ode": ode, "alg": alg}
+        self.dae_function = ca.Function(
+            "dae", [x, a, p, theta], [ode, alg], ["x", "z", "p", "theta"], ["ode", "alg"]
+        )
+        self.tau = tau_fn
+        # ---- explicit forms (SX; the symbolic twin even when the DAE calls Pinocchio)
+        fric_s = acts.friction_function(qs, ws)
+        m_tot = mass_matrix(qs) + ca.diag(refl_s)
+        rhs = taus - bias(qs, ws) - ds_
+        acc = ca.solve(m_tot, rhs - loss_s)
+        acc_frozen = ca.solve(m_tot, rhs - (loss_s - fric_s) - fs_)
+        ps_ = ca.vertcat(us_, ds_)
+        self.acc = ca.Function("qdd", [xs_, ps_, th_sx], [acc], ["x", "p", "theta"], ["qdd"], free)
+        xdot = ca.vertcat(ws, acc, h_dot_s)
+        xdot_frozen = ca.vertcat(ws, acc_frozen, h_dot_s)
+        self.rates = ca.Function(
+            "rates",
+            [xs_, us_, ds_, th_sx],
+            [ca.cse(xdot)],
+            ["x", "u", "tau_d", "theta"],
+            ["xdot"],
+            free,
+        )
+        self._linear = {
+            True: (xs_, us_, ds_, fs_, th_sx, xdot),
+            False: (xs_, us_, ds_, fs_, th_sx, xdot_frozen),
+        }
+        self._linearisations: dict[bool, ca.Function] = {}
+        pres = _pressure_exprs(acts, qs, hs)
+        self.pressures = ca.Function(
+            "pressures", [xs_, th_sx], [pres], ["x", "theta"], ["p"], free
+        )
+        if k == 1:
+            p_load = pres
+            y = xs_[: 3 * n]
+        else:
+            ja = ca.vertcat(
+                *(
+                    act.functions["jacobian"](qs[i]) * act.effective_area
+                    for i, act in enumerate(acts.actuators)
+                )
+            )
+            p_load = taus / ja
+            y = ca.vertcat(xs_[: 2 * n], taus)
+        self.signals = ca.Function(
+            "signals",
+            [xs_, us_, th_sx],
+            [taus, p_load, pres, acts.flow_function(qs, hs, us_)],
+            ["x", "u", "theta"],
+            ["tau", "p_load", "pressures", "flows"],
+            free,
+        )
+        self.outputs = ca.Function("outputs", [xs_, th_sx], [y], ["x", "theta"], ["y"], free)
+        #: The engines' compiled loops of this structure, by their own keys.
+        self.loops: dict[Any, Any] = {}
+        self._integrators: dict[tuple[float, IdasOptions], ca.Function] = {}
+
+    @property
+    def n_parameters(self) -> int:
+        """Length of the parameter vector."""
+        return len(self.parameter_names)
+
+    def values_of(self, arm: HydraulicArm) -> NDArray[np.float64]:
+        """The parameter vector of ``arm`` (an arm of this structure)."""
+        if not self.parametric:
+            return np.zeros(0)
+        hp = arm.hydraulic_params
+        hyd = [hp.value(name) for name in self.hydraulic_names]
+        _, rb = inertial_parameters(arm.rigid_body.pinocchio_model)
+        return np.concatenate([np.asarray(hyd, dtype=float), rb])
+
+    def linearisation(self, friction: bool) -> ca.Function:
+        """``linearisation(x, u, tau_d, friction, theta) -> (A, B)`` of the explicit rates;
+        with ``friction=False`` the friction torque is the input ``friction`` (held)."""
+        if friction not in self._linearisations:
+            xs, us, ds, fs, th, xdot = self._linear[friction]
+            self._linearisations[friction] = ca.Function(
+                "linearisation",
+                [xs, us, ds, fs, th],
+                [ca.jacobian(xdot, xs), ca.jacobian(xdot, us)],
+                ["x", "u", "tau_d", "friction", "theta"],
+                ["A", "B"],
+            )
+        return self._linearisations[friction]
+
+    def integrator(self, dt: float, options: IdasOptions, opts: dict[str, Any]) -> ca.Function:
+        """An IDAS integrator over ``dt`` with ``p = (u, tau_d, theta)`` (cached)."""
+        key = (float(dt), options)
+        if key not in self._integrators:
+            dae = {
+                "x": self.dae["x"],
+                "z": self.dae["z"],
+                "p": ca.vertcat(self.dae["p"], self.dae["theta"]),
+                "ode": self.dae["ode"],
+                "alg": self.dae["alg"],
+            }
+            with scratch_dir():
+                self._integrators[key] = ca.integrator("arm", "idas", dae, 0.0, float(dt), opts)
+        return self._integrators[key]
+
+    def describe(self) -> str:
+        """The structure in words (for messages)."""
+        return f"{self.cylinder_model} arm, {len(self.parameter_names)} parameters"
+
+
+#: Structures by key (:func:`plant_structure`); parametric ones are shared by every arm.
+_STRUCTURES: dict[tuple[Any, ...], PlantStructure] = {}
+
+
+def _pressure_exprs(acts: ActuatorSet, q: Any, h: Any) -> Any:
+    """Load pressures (n) or chamber pressures (2n) of the hydraulic states (SX)."""
+    if acts.n_hydraulic_states == 2:
+        return h
+    return ca.vertcat(
+        *(a.functions["load_pressure"](q[i], h[i]) for i, a in enumerate(acts.actuators))
+    )
+
+
+_DYNAMICS: dict[tuple[Any, ...], ParametricDynamics] = {}
+
+
+def _parametric_dynamics(rigid_body: RigidBodyModel) -> ParametricDynamics:
+    model = rigid_body.pinocchio_model
+    key = kinematic_key(model)
+    if key not in _DYNAMICS:
+        _DYNAMICS[key] = ParametricDynamics.from_model(model)
+    return _DYNAMICS[key]
+
+
+def plant_structure(arm: HydraulicArm) -> PlantStructure:
+    """The :class:`PlantStructure` of ``arm``: the one already built for its structure, or a
+    new one (then kept for every later arm of that structure).
+
+    An arm is parametric when its rigid-body term is the symbolic twin
+    (:meth:`HydraulicArm.rigid_inverse_dynamics` not overridden, SX symbols) and all its
+    actuators share one supply; otherwise its structure is its own (keyed by the arm).
+    """
+    acts = arm.actuators.actuators
+    parametric = (
+        type(arm).rigid_inverse_dynamics is HydraulicArm.rigid_inverse_dynamics
+        and arm.symbol_type is ca.SX
+        and all(a.supply == acts[0].supply for a in acts)
+    )
+    if not parametric:
+        return PlantStructure(arm, ("own", id(arm)), False)
+    parts: list[Any] = [type(arm).__qualname__, kinematic_key(arm.rigid_body.pinocchio_model)]
+    for a in acts:
+        width = a.valve.saturation_width
+        default_width = abs(width - 0.01 * a.valve.params.rated_voltage) <= 1e-15 * width
+        parts.append(
+            (
+                a.kind,
+                a.valve.model,
+                a.valve.saturation,
+                # the default corner width is 1 % of the rated voltage (a parameter); another
+                # is a constant of the structure
+                "1% of rated" if default_width else float(width),
+                a.piston_dynamics,
+                a.cylinder_model,
+                a.orientation,
+            )
+        )
+    key = tuple(parts)
+    hit = _STRUCTURES.get(key)
+    if hit is None:
+        hit = _STRUCTURES[key] = PlantStructure(arm, key, True)
+    return hit
 
 
 class HydraulicArm:
@@ -461,7 +733,6 @@ class HydraulicArm:
         self._stroke = self.stroke_limits
         self._rates_fn: ca.Function | None = None
         self._out_fn: ca.Function | None = None
-        self._jac_fns: dict[bool, ca.Function] = {}
         self._build()
 
     @classmethod
@@ -535,70 +806,107 @@ class HydraulicArm:
         return self.rigid_body.symbolic.inverse_dynamics(q, qd, qdd)
 
     def _build(self) -> None:
-        n = self.n_joints
-        nh = self.n_states - 2 * n
-        hname = "tau" if nh == n else "p"
-        S = self.symbol_type
-        q, w, h = S.sym("q", n), S.sym("qd", n), S.sym(hname, nh)
-        a = S.sym("qdd", n)
-        u, tau_d = S.sym("u", n), S.sym("tau_d", n)
-        x = ca.vertcat(q, w, h)
-        p = ca.vertcat(u, tau_d)
-        hyd, torque = self.actuators.function, self.actuators.torque_function
-        h_dot, refl, loss = hyd(q, w, h, u)
-        tau = torque(q, h)
-        alg = self.rigid_inverse_dynamics(q, w, a) + refl * a + loss + tau_d - tau
-        ode = ca.vertcat(w, a, h_dot)
-        self._dae_sx = {"x": x, "z": a, "p": p, "ode": ode, "alg": alg}
-        self._dae_fn = ca.Function("dae", [x, a, p], [ode, alg], ["x", "z", "p"], ["ode", "alg"])
-        # Explicit acceleration from the state, by the symbolic twin (for equilibrium checks,
-        # initial guesses, linearisation and explicit-ODE oracles). ``acc_frozen`` takes the
-        # friction torque as an input, so that its Jacobian holds the friction constant.
-        sym = self.rigid_body.symbolic
-        xs = ca.SX.sym("x", self.n_states)
-        us, ds, fs = ca.SX.sym("u", n), ca.SX.sym("tau_d", n), ca.SX.sym("friction", n)
-        qs, ws, hs = xs[:n], xs[n : 2 * n], xs[2 * n :]
-        _, refl_s, loss_s = hyd(qs, ws, hs, us)
-        fric_s = self.actuators.friction_function(qs, ws)
-        taus = torque(qs, hs)
-        m_tot = sym.mass_matrix(qs) + ca.diag(refl_s)
-        rhs = taus - sym.bias(qs, ws) - ds
-        acc = ca.solve(m_tot, rhs - loss_s)
-        acc_frozen = ca.solve(m_tot, rhs - (loss_s - fric_s) - fs)
-        ps = ca.vertcat(us, ds)
-        self._acc_fn = ca.Function("qdd", [xs, ps], [acc], ["x", "p"], ["qdd"])
-        self._acc_frozen = (xs, us, ds, fs, acc_frozen)
-        self._tau_fn = ca.Function("tau", [xs], [taus], ["x"], ["tau"])
-        pres = self._pressures(qs, hs)
-        self._pressure_fn = ca.Function("pressures", [xs], [pres], ["x"], ["p"])
-        if nh == n:
-            p_load = pres
-        else:
-            ja = ca.vertcat(
-                *(
-                    a.functions["jacobian"](qs[i]) * a.effective_area
-                    for i, a in enumerate(self.actuators.actuators)
-                )
-            )
-            p_load = taus / ja
-        self._signals_fn = ca.Function(
-            "signals",
-            [xs, us],
-            [taus, p_load, pres, self.actuators.flow_function(qs, hs, us)],
-            ["x", "u"],
-            ["tau", "p_load", "pressures", "flows"],
-        )
+        self.structure = plant_structure(self)
+        self._theta = self.structure.values_of(self)
 
-    def _pressures(self, q: ca.SX, h: ca.SX) -> ca.SX:
-        """Load pressures (n) or chamber pressures (2n) of the hydraulic states (SX)."""
-        if self.actuators.n_hydraulic_states == 2:
-            return h
-        return ca.vertcat(
-            *(
-                a.functions["load_pressure"](q[i], h[i])
-                for i, a in enumerate(self.actuators.actuators)
+    @property
+    def parametric(self) -> bool:
+        """Whether this arm's parameters are inputs of its compiled functions (shared by every
+        arm of the same :attr:`structure`); false for a variant whose rigid body is not the
+        symbolic twin (e.g. Pinocchio in the loop), which compiles its own."""
+        return self.structure.parametric
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Dotted names of the plant parameters that are inputs of the compiled loops: every
+        numeric :class:`~hedgedyn.params.HydraulicParams` field
+        (:meth:`~hedgedyn.params.HydraulicParams.names`) and the links' inertial parameters
+        (:func:`hedgedyn.dynamics.inertial_parameters`: ``"link2.mass"``, ``"link2.com_x"``,
+        ``"link2.ixx"``, ...). Empty for a non-parametric arm."""
+        return self.structure.parameter_names
+
+    @property
+    def parameter_vector(self) -> NDArray[np.float64]:
+        """The values of :attr:`parameter_names` (SI units), a copy."""
+        return self._theta.copy()
+
+    def parameter_values(self) -> dict[str, float]:
+        """:attr:`parameter_names` with their values."""
+        return dict(zip(self.parameter_names, self._theta.tolist(), strict=True))
+
+    @property
+    def fingerprint(self) -> str:
+        """A hash of the plant: its structure and its parameter values (SHA-256, 20 hex
+        digits). Equal fingerprints, equal dynamics; for caches keyed by plant."""
+        digest = hashlib.sha256(repr(self.structure.key).encode())
+        digest.update(np.ascontiguousarray(self._theta).tobytes())
+        if not self.structure.parametric:
+            digest.update(self.structure.dae_function.serialize().encode())
+        return digest.hexdigest()[:20]
+
+    def with_parameters(self, changes: Mapping[str, float]) -> HydraulicArm:
+        """A validated arm of the same structure with the parameters ``changes`` replaced.
+
+        Names are those of :attr:`parameter_names`: hydraulic ones go through
+        :meth:`HydraulicParams.with_values`, inertial ones through
+        :func:`hedgedyn.dynamics.with_inertial_parameters`. The new arm shares this one's
+        compiled functions and engines' loops (nothing is generated or compiled again).
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            On an unknown name or an invalid value (naming it), or for a non-parametric arm.
+        """
+        if not isinstance(changes, Mapping):
+            raise InputTypeError(
+                f"changes must be a mapping of parameter names to values, got "
+                f"{type(changes).__name__}"
             )
-        )
+        if not self.structure.parametric:
+            raise InputError(
+                f"{type(self).__name__} is not parametric (its rigid body is not the symbolic "
+                "twin): build a new arm from changed parameters instead"
+            )
+        inertial = set(self.structure.inertial_names)
+        hyd = {k: v for k, v in changes.items() if k not in inertial}
+        rig = {k: v for k, v in changes.items() if k in inertial}
+        hp = self.hydraulic_params.with_values(hyd) if hyd else self.hydraulic_params
+        rb = self.rigid_body
+        if rig:
+            rb = RigidBodyModel(
+                with_inertial_parameters(rb.pinocchio_model, rig),
+                source=f"{rb!r} with changed inertias",
+            )
+        acts = self.actuators
+        if hyd:
+            a0 = self.actuators.actuators[0]
+            acts = ActuatorSet.from_params(
+                hp,
+                valve_model=a0.valve.model,
+                saturation=a0.valve.saturation,
+                piston_dynamics=a0.piston_dynamics,
+                cylinder_model=self.actuators.cylinder_model,
+            )
+        arm = type(self)(rb, acts, params=hp)
+        if arm.structure is not self.structure:
+            raise InputError(  # e.g. a change that flips an actuator's orientation
+                "the changed parameters give a plant of another structure "
+                f"({arm.structure.describe()} instead of {self.structure.describe()})"
+            )
+        return arm
+
+    @property
+    def hydraulic_params(self) -> HydraulicParams:
+        """The hydraulic parameters of the actuators, which are what the arm simulates
+        (:attr:`params`, with its ranges and sources, when it holds the same values)."""
+        hit = self.__dict__.get("_hydraulic_params")
+        if hit is None:
+            acts = self.actuators.actuators
+            hit = HydraulicParams(supply=acts[0].supply, actuators=tuple(a.params for a in acts))
+            if self.params is not None and self.params == hit:
+                hit = self.params
+            self.__dict__["_hydraulic_params"] = hit
+        return hit
 
     @property
     def n_outputs(self) -> int:
@@ -611,12 +919,8 @@ class HydraulicArm:
         state, as a CasADi Function (for the two-chamber model the pressure torques
         :math:`J(A_1P_1 - A_2P_2)` are computed from the chamber pressures)."""
         if self._out_fn is None:
-            n = self.n_joints
             x = self.symbol_type.sym("x", self.n_states)
-            if self.actuators.n_hydraulic_states == 1:
-                y = x[: self.n_outputs]
-            else:
-                y = ca.vertcat(x[: 2 * n], self._tau_fn(x))
+            y = self.structure.outputs(x, ca.DM(self._theta))
             self._out_fn = ca.Function("outputs", [x], [y], ["x"], ["y"])
         return self._out_fn
 
@@ -626,7 +930,7 @@ class HydraulicArm:
         if self.actuators.n_hydraulic_states == 1:
             return xs[..., : self.n_outputs].copy()
         rows = np.atleast_2d(xs)
-        (tau,) = self._rowwise(self._tau_fn, rows)
+        (tau,) = self._rowwise(self.structure.tau, rows)
         y = np.hstack([rows[:, : 2 * self.n_joints], tau])
         return y.reshape(*xs.shape[:-1], self.n_outputs)
 
@@ -635,19 +939,20 @@ class HydraulicArm:
 
         Pass it to ``casadi.integrator(name, "idas", arm.dae(), t0, tf, opts)``.
         """
-        return dict(self._dae_sx)
+        return dict(self._bound_dae()[0])
 
     @property
     def dae_function(self) -> ca.Function:
         """``dae(x, z, p) -> (ode, alg)`` as one named CasADi Function."""
-        return self._dae_fn
+        return self._bound_dae()[1]
 
     def acceleration(
         self, x: ArrayLike, u: ArrayLike, tau_d: ArrayLike | None = None
     ) -> NDArray[np.float64]:
         """Joint accelerations (rad/s^2) that satisfy the algebraic equation at ``x``."""
         xv = self._state(x)
-        return np.asarray(self._acc_fn(xv, self._params(u, tau_d)), dtype=float).ravel()
+        acc = self.structure.acc(xv, self._params(u, tau_d), self._theta)
+        return np.asarray(acc, dtype=float).ravel()
 
     @property
     def rates_function(self) -> ca.Function:
@@ -660,9 +965,7 @@ class HydraulicArm:
         if self._rates_fn is None:
             n = self.n_joints
             x, u, d = ca.SX.sym("x", self.n_states), ca.SX.sym("u", n), ca.SX.sym("tau_d", n)
-            p = ca.vertcat(u, d)
-            acc = self._acc_fn(x, p)
-            xdot = self._dae_fn(x, acc, p)[0]
+            xdot = self.structure.rates(x, u, d, ca.DM(self._theta))
             self._rates_fn = ca.Function(
                 "rates", [x, u, d], [ca.cse(xdot)], ["x", "u", "tau_d"], ["xdot"]
             )
@@ -674,11 +977,14 @@ class HydraulicArm:
         """Time derivative of the differential state at ``x`` (explicit form, for oracles)."""
         xv = self._state(x)
         p = self._params(u, tau_d)
-        z = self._acc_fn(xv, p)
-        return np.asarray(self._dae_fn(xv, z, p)[0], dtype=float).ravel()
+        th = self._theta
+        z = self.structure.acc(xv, p, th)
+        return np.asarray(self.structure.dae_function(xv, z, p, th)[0], dtype=float).ravel()
 
     # ------------------------------------------------------------------ integration
-    def integrator(self, dt: float, *, options: IdasOptions | None = None) -> ca.Function:
+    def integrator(
+        self, dt: float, *, options: IdasOptions | None = None, parametric: bool = False
+    ) -> ca.Function:
         """An IDAS integrator over one interval of length ``dt`` (s).
 
         Returns the ``casadi.integrator`` Function with inputs ``x0, z0, p`` and outputs
@@ -692,16 +998,22 @@ class HydraulicArm:
             Interval length (s), positive.
         options : IdasOptions, optional
             Tolerances; :class:`IdasOptions` defaults if omitted.
+        parametric : bool
+            Return the integrator of the arm's :attr:`structure` instead, whose ``p`` is
+            ``(u, tau_d, theta)`` with ``theta`` = :attr:`parameter_vector`: built once for
+            every arm of the structure (what the ``"sampled"`` engine uses).
         """
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive interval in s, got {dt!r}")
         options = options or IdasOptions()
+        if parametric:
+            return self.structure.integrator(dt, options, self.integrator_options(options))
         key = (float(dt), options)
         if key not in self._integrators:
             opts = self.integrator_options(options)
             with scratch_dir():
                 self._integrators[key] = ca.integrator(
-                    "arm", "idas", self._dae_sx, 0.0, float(dt), opts
+                    "arm", "idas", self._bound_dae()[0], 0.0, float(dt), opts
                 )
         return self._integrators[key]
 
@@ -771,7 +1083,7 @@ class HydraulicArm:
                 raise InputError(
                     f"u must be finite with shape ({rows}, {n}) or ({n},), got {np.shape(u)}"
                 )
-        tau, p_load, pres, flows = self._rowwise(self._signals_fn, xs, us)
+        tau, p_load, pres, flows = self._rowwise(self.structure.signals, xs, us)
         out = {"q": xs[:, :n].copy(), "qd": xs[:, n : 2 * n].copy(), "tau": tau, "p_load": p_load}
         two = self.actuators.n_hydraulic_states == 2
         if two:
@@ -784,13 +1096,26 @@ class HydraulicArm:
         return out
 
     def _rowwise(self, fn: ca.Function, *rows: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-        """Evaluate ``fn`` on every row of ``rows`` (each ``(N, size_in)``).
+        """Evaluate the structure's ``fn`` on every row of ``rows`` (each ``(N, size_in)``),
+        this arm's parameters as its last input (shared by the rows).
 
         :func:`hedgedyn._jit.map_rows`: compiled chunks of rows when a C compiler is present
-        (one library per Function, cached on disk), CasADi's virtual machine otherwise; the
-        same numbers either way.
+        (one library per Function of a structure, cached on disk), CasADi's virtual machine
+        otherwise; the same numbers either way.
         """
-        return map_rows(fn, *rows)
+        return map_rows(fn, *rows, self._theta, shared=(len(rows),))
+
+    def _bound_dae(self) -> tuple[dict[str, Any], ca.Function]:
+        """The DAE with this arm's parameter values in it: expressions and Function."""
+        hit = self.__dict__.get("_bound")
+        if hit is None:
+            st = self.structure
+            x, z, p = st.dae["x"], st.dae["z"], st.dae["p"]
+            ode, alg = st.dae_function(x, z, p, ca.DM(self._theta))
+            fn = ca.Function("dae", [x, z, p], [ode, alg], ["x", "z", "p"], ["ode", "alg"])
+            hit = ({"x": x, "z": z, "p": p, "ode": ode, "alg": alg}, fn)
+            self.__dict__["_bound"] = hit
+        return hit
 
     # ------------------------------------------------------------------ physics
     @property
@@ -838,7 +1163,7 @@ class HydraulicArm:
         if not (np.isfinite(margin) and margin >= 0):
             raise InputError(f"margin must be a non-negative pressure in Pa, got {margin!r}")
         n = self.n_joints
-        (pres,) = self._rowwise(self._pressure_fn, xs)
+        (pres,) = self._rowwise(self.structure.pressures, xs)
         lo, hi = self.pressure_bounds
         bad_p = (pres < lo - margin) | (pres > hi + margin)
         q = xs[:, :n]
@@ -937,7 +1262,7 @@ class HydraulicArm:
         x = np.concatenate([qv, np.zeros(n), h])
         # A pressure beyond the supply cannot be held by any valve (the linear valve of Eq. 9
         # would not notice: it has no supply pressure in it).
-        pres = np.asarray(self._pressure_fn(x), dtype=float).ravel()
+        pres = np.asarray(self.structure.pressures(x, self._theta), dtype=float).ravel()
         lo, hi = self.pressure_bounds
         bad = (pres < lo) | (pres > hi)
         if np.any(bad):
@@ -1050,23 +1375,12 @@ class HydraulicArm:
         uv = self._vec("u", u)
         d = np.zeros(self.n_joints) if tau_d is None else self._vec("tau_d", tau_d)
         friction = bool(friction)
-        if friction not in self._jac_fns:
-            xs, us, ds, fs, acc_frozen = self._acc_frozen
-            p = ca.vertcat(us, ds)
-            acc = self._acc_fn(xs, p) if friction else acc_frozen
-            xdot = self._dae_fn(xs, acc, p)[0]
-            self._jac_fns[friction] = ca.Function(
-                "linearisation",
-                [xs, us, ds, fs],
-                [ca.jacobian(xdot, xs), ca.jacobian(xdot, us)],
-                ["x", "u", "tau_d", "friction"],
-                ["A", "B"],
-            )
+        fn = self.structure.linearisation(friction)
         n = self.n_joints
         f0 = np.asarray(
             self.actuators.friction_function(xv[:n], xv[n : 2 * n]), dtype=float
         ).ravel()
-        A, B = self._jac_fns[friction](xv, uv, d, f0)
+        A, B = fn(xv, uv, d, f0, self._theta)
         return np.asarray(A, dtype=float), np.asarray(B, dtype=float)
 
     # ------------------------------------------------------------------ helpers

@@ -65,7 +65,7 @@ import casadi as ca
 import numpy as np
 
 from hedgedyn.errors import InputError, InputTypeError
-from hedgedyn.hydraulic._math import is_symbolic
+from hedgedyn.hydraulic._math import has_symbols, is_symbolic
 from hedgedyn.hydraulic.friction import stribeck_from_params
 from hedgedyn.hydraulic.valve import Valve, ValveModel
 from hedgedyn.params import CylinderParams, MotorParams, SupplyParams
@@ -100,6 +100,11 @@ class Actuator:
         needs ``valve_model="orifice"`` (the four metering edges).
     name : str
         Prefix of the CasADi Function names.
+    orientation : {1.0, -1.0}, optional
+        The sign of :math:`J` over the range. Computed from the parameters (and the range
+        checked) when they are numbers; required when they are CasADi symbols
+        (:func:`hedgedyn.params.symbolic_params`: the expressions of a parametric plant, whose
+        numeric plant of the same structure gave it).
 
     Raises
     ------
@@ -120,6 +125,7 @@ class Actuator:
         "piston_dynamics",
         "stroke_ends",
         "supply",
+        "symbolic",
         "valve",
         "viscous_damping",
     )
@@ -134,6 +140,7 @@ class Actuator:
         piston_dynamics: bool = True,
         cylinder_model: CylinderModel = "load-pressure",
         name: str = "actuator",
+        orientation: float | None = None,
     ) -> None:
         if not isinstance(params, (CylinderParams, MotorParams)):
             raise InputTypeError(
@@ -162,8 +169,14 @@ class Actuator:
             self.effective_area = params.displacement
             self.moving_mass = params.inertia
         self.viscous_damping = params.viscous_damping
-        self.orientation = 1.0
-        self.stroke_ends = (-math.inf, math.inf)
+        self.symbolic = has_symbols(params) or has_symbols(supply)
+        if self.symbolic and orientation not in (1.0, -1.0):
+            raise InputError(
+                f"{self.name}: an actuator of symbolic parameters needs its orientation (+1 or "
+                f"-1, the sign of J over the range, from the numeric plant), got {orientation!r}"
+            )
+        self.orientation = 1.0 if orientation is None else float(orientation)
+        self.stroke_ends: tuple[Any, Any] = (-math.inf, math.inf)
         self._fn: dict[str, ca.Function] = {}
         self._build()
 
@@ -186,16 +199,25 @@ class Actuator:
         n = self.name
 
         def fn(key: str, ins: list[ca.SX], names: list[str], out: ca.SX) -> None:
-            self._fn[key] = ca.Function(f"{n}_{key}", ins, [out], names, [key])
+            # a parametric plant's parameters are free symbols of these expressions
+            opts = {"allow_free": True} if self.symbolic else {}
+            self._fn[key] = ca.Function(f"{n}_{key}", ins, [out], names, [key], opts)
 
         fn("length", [th], ["theta"], y)
         fn("jacobian", [th], ["theta"], J)
         fn("jacobian_dot", [th, thd], ["theta", "theta_dot"], Jd)
-        self._check_range()
         p = self.params
-        if isinstance(p, CylinderParams):
-            ends = np.asarray(self._fn["length"](np.array([[p.theta_min, p.theta_max]])))
-            self.stroke_ends = (float(ends.min()), float(ends.max()))
+        if self.symbolic:
+            # parametric plant: the numeric plant of the same structure checked the range and
+            # gave the orientation; the stroke ends are expressions of the parameters
+            if isinstance(p, CylinderParams):
+                y_lo, y_hi = self._length_expr(p.theta_min), self._length_expr(p.theta_max)
+                self.stroke_ends = (ca.fmin(y_lo, y_hi), ca.fmax(y_lo, y_hi))
+        else:
+            self._check_range()
+            if isinstance(p, CylinderParams):
+                ends = np.asarray(self._fn["length"](np.array([[p.theta_min, p.theta_max]])))
+                self.stroke_ends = (float(ends.min()), float(ends.max()))
 
         A, s = self.effective_area, self.orientation
         beta = self.supply.bulk_modulus

@@ -175,13 +175,17 @@ class ActuatorSet:
             out_names = ["p_dot", "reflected_inertia", "loss_torque"]
         refl = self._stack("reflected_inertia", th)
         loss = self._stack("loss_torque", th, thd)
+        # a parametric plant's parameters are free symbols of these expressions
+        opts = {"allow_free": True} if any(a.symbolic for a in acts) else {}
         self._function = ca.Function(
-            "hydraulics", [th, thd, h, u], [h_dot, refl, loss], names, out_names
+            "hydraulics", [th, thd, h, u], [h_dot, refl, loss], names, out_names, opts
         )
         self._fns = {
-            "torque": ca.Function("pressure_torque", [th, h], [tau], ["theta", "h"], ["tau"]),
+            "torque": ca.Function(
+                "pressure_torque", [th, h], [tau], ["theta", "h"], ["tau"], opts
+            ),
             "flows": ca.Function(
-                "valve_flows", [th, h, u], [flows], ["theta", "h", "u"], ["flows"]
+                "valve_flows", [th, h, u], [flows], ["theta", "h", "u"], ["flows"], opts
             ),
             "friction": ca.Function(
                 "friction_torque",
@@ -189,6 +193,7 @@ class ActuatorSet:
                 [self._stack("friction_torque", th, thd)],
                 ["theta", "theta_dot"],
                 ["friction"],
+                opts,
             ),
         }
 
@@ -201,8 +206,13 @@ class ActuatorSet:
         saturation: Literal["hard", "smooth"] = "hard",
         piston_dynamics: bool = True,
         cylinder_model: CylinderModel = "load-pressure",
+        orientations: Sequence[float] | None = None,
     ) -> ActuatorSet:
-        """Build one :class:`Actuator` per entry of ``params.actuators`` (names ``joint1``...)."""
+        """Build one :class:`Actuator` per entry of ``params.actuators`` (names ``joint1``...).
+
+        ``orientations`` (one sign per actuator) is needed only for parameters that are CasADi
+        symbols (see :class:`Actuator`)."""
+        signs = [None] * len(params.actuators) if orientations is None else list(orientations)
         return cls(
             Actuator(
                 p,
@@ -212,6 +222,7 @@ class ActuatorSet:
                 piston_dynamics=piston_dynamics,
                 cylinder_model=cylinder_model,
                 name=f"joint{i + 1}",
+                orientation=signs[i],
             )
             for i, p in enumerate(params.actuators)
         )

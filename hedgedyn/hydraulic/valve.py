@@ -71,7 +71,7 @@ import casadi as ca
 import numpy as np
 
 from hedgedyn.errors import InputError, InputTypeError
-from hedgedyn.hydraulic._math import backend, softplus
+from hedgedyn.hydraulic._math import backend, has_symbols, softplus, sqrt
 from hedgedyn.params import SupplyParams, ValveParams
 
 __all__ = ["Valve", "ValveModel"]
@@ -138,8 +138,10 @@ class Valve:
         p = self.params
         # Rating (datasheet convention): Q_N = C_d w x_v,max sqrt(dp_N / rho).
         rho = self.supply.density
-        cw = p.rated_flow / (p.spool_stroke * math.sqrt(p.rated_pressure_drop / rho))
+        cw = p.rated_flow / (p.spool_stroke * sqrt(p.rated_pressure_drop / rho))
         object.__setattr__(self, "_cw", cw)
+        if self.symbolic:
+            return  # a parametric plant's expressions: the numeric plant was checked
         if self.model == "orifice" and self.null_leakage_coefficient < 0.0:
             raise InputError(
                 "ValveParams.flow_pressure_coefficient (k_c = "
@@ -149,6 +151,11 @@ class Valve:
             )
 
     # ------------------------------------------------------------------ coefficients
+    @property
+    def symbolic(self) -> bool:
+        """True if the parameters are CasADi symbols (a parametric plant's expressions)."""
+        return has_symbols(self.params) or has_symbols(self.supply)
+
     @property
     def gain(self) -> float:
         """Valve gain :math:`k_v` (m/V), Eq. (9)."""
@@ -162,7 +169,7 @@ class Valve:
     @property
     def edge_coefficient(self) -> float:
         r"""Coefficient :math:`c = C_d w\sqrt{2/\rho}` (m^2/(s Pa^0.5)) of one metering edge."""
-        return self._cw * math.sqrt(2.0 / self.supply.density)
+        return self._cw * sqrt(2.0 / self.supply.density)
 
     @property
     def flow_gain(self) -> float:
@@ -251,7 +258,7 @@ class Valve:
         ps, pt = s.supply_pressure, s.tank_pressure
         eps = self.params.pressure_regularisation
         c = self.edge_coefficient
-        if self.null_leakage_coefficient < 0.0:
+        if not self.symbolic and self.null_leakage_coefficient < 0.0:
             raise InputError(
                 f"Valve.edge_flows: k_c = {self.params.flow_pressure_coefficient!r} m^3/(s Pa) "
                 f"is below what the smoothed edges carry at null "

@@ -92,11 +92,11 @@ _TUNING_VERSION = 1
 
 
 def _cache_key(case: str, plant: Any) -> str:
-    # The plant's whole DAE (every parameter, the URDF's masses and geometry, the actuator
-    # options) serialised by CasADi (0.4 ms), plus the case and the run's defaults.
+    # The plant's fingerprint (its structure: URDF geometry, actuator options; and every
+    # parameter value), plus the case and the run's defaults.
     text = "\n".join(
         [
-            plant.dae_function.serialize(),
+            plant.fingerprint,
             case,
             repr((DT, T_FINAL, _TUNING_VERSION, __version__)),
         ]

@@ -73,6 +73,9 @@ __all__ = [
 #: tolerance, start from ``dataclasses.replace(DEFAULT_OPTIONS, reltol=...)``.
 DEFAULT_OPTIONS = IdasOptions(atol_acceleration=1e-3)
 
+#: Compiled closed loops kept per plant structure (the oldest is dropped beyond it).
+_MAX_LOOPS = 32
+
 #: IDAS statistics reported in the result.
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
 
@@ -129,24 +132,32 @@ def closed_loop_dae(
     """The closed-loop DAE for ``casadi.integrator``, and the number of controller states.
 
     Keys ``x`` (plant states, then controller states), ``z``, ``t``, ``p`` (the law's
-    parameters), ``u`` (the disturbance, piecewise constant; absent if ``disturbance_expr``
-    is given), ``ode``, ``alg``.
+    parameters, then the plant's :attr:`~hedgedyn.plant.HydraulicArm.parameter_vector`),
+    ``u`` (the disturbance, piecewise constant; absent if ``disturbance_expr`` is given),
+    ``ode``, ``alg``.
     """
     n = plant.n_joints
     if law.n_u != n:
         raise InputError(f"the controller has {law.n_u} outputs, the plant {n} joints")
-    base = plant.dae()
+    base = plant.structure.dae
     S = type(base["x"])
-    x_p, z, p_plant = base["x"], base["z"], base["p"]
+    x_p, z, p_plant, theta = base["x"], base["z"], base["p"], base["theta"]
     u_sym, d_sym = p_plant[:n], p_plant[n:]
     t = S.sym("t")
     n_c = law.x0.size
     x_c = S.sym("x_c", n_c)
     p_law = S.sym("p_law", law.p.size)
     r = _symbolic_reference(reference, t, grid_t, r_samples)
-    y = plant.output_function(x_p)
+    y = plant.structure.outputs(x_p, theta)
     u, x_c_dot, _ = law.function(x_c, t, r, y, p_law)
-    dae: dict[str, Any] = {"x": ca.vertcat(x_p, x_c), "z": z, "t": t, "p": p_law}
+    # the plant's parameters follow the law's: one compiled loop for every plant of the
+    # structure (:class:`hedgedyn.plant.PlantStructure`)
+    dae: dict[str, Any] = {
+        "x": ca.vertcat(x_p, x_c),
+        "z": z,
+        "t": t,
+        "p": ca.vertcat(p_law, theta),
+    }
     if disturbance_expr is not None:
         d_value = disturbance_expr(t)
         ode, alg = ca.substitute([base["ode"], base["alg"]], [u_sym, d_sym], [u, d_value])
@@ -242,7 +253,7 @@ def simulate_continuous(
     F, _ = _integrator(plant, law, reference, grid, options, d_expr, use_jit)
     xa0 = np.concatenate([grid.x0, law.x0])
     names = F.name_in()
-    values = {"x0": xa0, "z0": np.zeros(n), "p": law.p}
+    values = {"x0": xa0, "z0": np.zeros(n), "p": np.concatenate([law.p, plant.parameter_vector])}
     if "u" in names and F.numel_in(names.index("u")) > 0:
         assert dist is not None  # a piecewise-constant input only when sampled
         values["u"] = dist[:-1].T
@@ -340,7 +351,8 @@ def _integrator(
     d_expr: Any,
     jit: bool,
 ) -> tuple[ca.Function, int]:
-    """The closed-loop IDAS integrator over the grid, cached on the plant.
+    """The closed-loop IDAS integrator over the grid, cached on the plant's structure (every
+    plant of the structure shares it: the plant's parameters are inputs).
 
     With ``jit`` the DAE and its Jacobian are generated to C and compiled once
     (:func:`hedgedyn._jit.compile_function`, cached on disk across processes), and IDAS calls
@@ -358,7 +370,8 @@ def _integrator(
         id(d_expr),
         jit,
     )
-    cache: dict[tuple, tuple[Any, ...]] = plant.__dict__.setdefault("_continuous_loops", {})
+    key = ("continuous", *key)
+    cache: dict[tuple, tuple[Any, ...]] = plant.structure.loops
     hit = cache.get(key)
     if hit is not None and hit[1] is law.function and hit[2] is reference and hit[3] is d_expr:
         return hit[0], hit[4]
@@ -387,5 +400,7 @@ def _integrator(
         oracle = compile_function(oracle, with_jacobian=True)
     with scratch_dir():
         F = ca.integrator("closed_loop", "idas", oracle, 0.0, t[1:].tolist(), opts)
+    if len(cache) >= _MAX_LOOPS:  # the structure lives for the process: keep the newest
+        cache.pop(next(iter(cache)))
     cache[key] = (F, law.function, reference, d_expr, n_c)
     return F, n_c

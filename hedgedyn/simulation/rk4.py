@@ -62,37 +62,41 @@ Integrator = Literal["rk4", "idas"]
 
 
 def _plant_step(arm, dt: float, integrator: Integrator, substeps: int):
-    """Return ``(step, nz)``: ``step(x, z, u, tau_d) -> (x_next, z_next)`` and len(z)."""
+    """Return ``(step, nz)``: ``step(x, z, u, tau_d, theta) -> (x_next, z_next)`` and len(z),
+    ``theta`` the plant's parameters (:class:`hedgedyn.plant.PlantStructure`)."""
     n = arm.n_joints
     nx = arm.n_states
+    st = arm.structure
     x, u, d = ca.SX.sym("x", nx), ca.SX.sym("u", n), ca.SX.sym("d", n)
+    th = ca.SX.sym("theta", st.n_parameters)
     if integrator == "rk4":
         # One call node per stage (never_inline): the generated C holds the rates once and
         # compiles in a fraction of the time of 4 * substeps inlined copies.
         f = ca.Function(
             "rates",
-            [x, u, d],
-            [arm.rates_function(x, u, d)],
-            ["x", "u", "tau_d"],
+            [x, u, d, th],
+            [st.rates(x, u, d, th)],
+            ["x", "u", "tau_d", "theta"],
             ["xdot"],
             {"never_inline": True},
         )
         h = dt / substeps
         xs = x
         for _ in range(substeps):
-            k1 = f(xs, u, d)
-            k2 = f(xs + 0.5 * h * k1, u, d)
-            k3 = f(xs + 0.5 * h * k2, u, d)
-            k4 = f(xs + h * k3, u, d)
+            k1 = f(xs, u, d, th)
+            k2 = f(xs + 0.5 * h * k1, u, d, th)
+            k3 = f(xs + 0.5 * h * k2, u, d, th)
+            k4 = f(xs + h * k3, u, d, th)
             xs = xs + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         z = ca.SX.sym("z", 0)
-        return ca.Function("plant_step", [x, z, u, d], [xs, z]), 0
+        return ca.Function("plant_step", [x, z, u, d, th], [xs, z]), 0
     if integrator == "idas":
-        F = arm.integrator(dt)
+        F = arm.integrator(dt, parametric=True)
         xm, zm = ca.MX.sym("x", nx), ca.MX.sym("z", n)
         um, dm = ca.MX.sym("u", n), ca.MX.sym("d", n)
-        out = F(x0=xm, z0=zm, p=ca.vertcat(um, dm))
-        return ca.Function("plant_step", [xm, zm, um, dm], [out["xf"], out["zf"]]), n
+        thm = ca.MX.sym("theta", st.n_parameters)
+        out = F(x0=xm, z0=zm, p=ca.vertcat(um, dm, thm))
+        return ca.Function("plant_step", [xm, zm, um, dm, thm], [out["xf"], out["zf"]]), n
     raise InputError(f"integrator must be 'rk4' or 'idas', got {integrator!r}")
 
 
@@ -128,10 +132,15 @@ def stable_substeps(plant: Any, x0: NDArray[np.float64], dt: float, *, minimum: 
     cache: dict[Any, int] = plant.__dict__.setdefault("_stable_substeps", {})
     if key in cache:
         return cache[key]
-    f = plant.rates_function
-    x = ca.SX.sym("x", plant.n_states)
-    jac = ca.Function("rates_jac", [x], [ca.jacobian(f(x, ca.DM.zeros(n), ca.DM.zeros(n)), x)])
-    A = np.asarray(jac(np.asarray(x0, dtype=float)), dtype=float)
+    st = plant.structure
+    jac = st.loops.get("rates_jacobian")
+    if jac is None:  # one Jacobian Function per structure, the parameters an input
+        x = ca.SX.sym("x", plant.n_states)
+        th = ca.SX.sym("theta", st.n_parameters)
+        zero = ca.DM.zeros(n)
+        jac = ca.Function("rates_jac", [x, th], [ca.jacobian(st.rates(x, zero, zero, th), x)])
+        st.loops["rates_jacobian"] = jac
+    A = np.asarray(jac(np.asarray(x0, dtype=float), plant.parameter_vector), dtype=float)
     radius = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else 0.0
     steps = max(int(minimum), int(np.ceil(dt * radius / RK4_STABLE_RADIUS)))
     cache[key] = steps
@@ -178,8 +187,10 @@ def compiled_loop(
     state (plant state, algebraic guess, controller state), ``t`` (1, K) the sample times,
     ``r`` (3n, K) the reference samples, ``dist`` (n, K) the disturbance torques, ``m``
     (n_m, K) the sensor's inputs (``sensor(q, m) -> q_measured``; none without one), ``p``
-    the law's parameters; ``xa`` (., K) the augmented states after each sample and ``log``
-    (n + n_log, K) the inputs and the law's log at each sample.
+    the law's parameters followed by the plant's
+    (:attr:`~hedgedyn.plant.HydraulicArm.parameter_vector`: the loop is cached on the plant's
+    structure and serves every plant of it); ``xa`` (., K) the augmented states after each
+    sample and ``log`` (n + n_log, K) the inputs and the law's log at each sample.
 
     ``jit``: compile the step (controller law + plant sample) to C with
     :func:`hedgedyn._jit.compile_function` (cached on disk by a hash of its source);
@@ -193,10 +204,18 @@ def compiled_loop(
         raise InputError(f"integrator must be 'rk4' or 'idas', got {integrator!r}")
     use_jit = _resolve_jit(jit, integrator)
     fn = law.function
-    key = (float(dt), int(n_samples), integrator, int(substeps), id(fn), use_jit, id(sensor))
-    cache: dict[tuple, tuple[ca.Function, Any, Any]] = arm.__dict__.setdefault(
-        "_compiled_loops", {}
+    key = (
+        "rk4",
+        float(dt),
+        int(n_samples),
+        integrator,
+        int(substeps),
+        id(fn),
+        use_jit,
+        id(sensor),
     )
+    # on the plant's structure: every plant of it shares the loop (its parameters are inputs)
+    cache: dict[tuple, tuple[ca.Function, Any, Any]] = arm.structure.loops
     if key in cache and cache[key][1] is fn and cache[key][2] is sensor:
         return cache[key][0]
     n = arm.n_joints
@@ -209,13 +228,16 @@ def compiled_loop(
     xa = Sym.sym("xa", nx + nz + ns)
     t, r, d = Sym.sym("t"), Sym.sym("r", 3 * n), Sym.sym("d", n)
     n_m = 0 if sensor is None else sensor.numel_in(1)
-    m, p = Sym.sym("m", n_m), Sym.sym("p", n_p)
+    n_theta = arm.structure.n_parameters
+    # p: the law's parameters, then the plant's (PlantStructure)
+    m, p = Sym.sym("m", n_m), Sym.sym("p", n_p + n_theta)
+    p_law, theta = p[:n_p], p[n_p:]
     x, z, s = xa[:nx], xa[nx : nx + nz], xa[nx + nz :]
-    y = arm.output_function(x)
+    y = arm.structure.outputs(x, theta)
     if sensor is not None:
         y = ca.vertcat(sensor(y[:n], m), y[n:])
-    u, s_next, log = fn(s, t, r, y, p)
-    x_next, z_next = plant_step(x, z, u, d)
+    u, s_next, log = fn(s, t, r, y, p_law)
+    x_next, z_next = plant_step(x, z, u, d, theta)
     step = ca.Function(
         "closed_loop_step",
         [xa, t, r, d, m, p],
@@ -226,8 +248,14 @@ def compiled_loop(
     if use_jit:
         step = compile_function(step)
     loop = _chained_mapaccum(step, int(n_samples))
+    if len(cache) >= _MAX_LOOPS:  # the structure lives for the process: keep the newest
+        cache.pop(next(iter(cache)))
     cache[key] = (loop, fn, sensor)
     return loop
+
+
+#: Compiled loops kept per plant structure (the oldest is dropped beyond it).
+_MAX_LOOPS = 32
 
 
 #: Samples per ``mapaccum`` block of :func:`_chained_mapaccum`.
@@ -376,7 +404,15 @@ def simulate_rk4(
     nz = n if integrator == "idas" else 0
     xa0 = np.concatenate([x0, np.zeros(nz), law.s0])
     try:
-        xa_t, log_t = evaluate_dense(loop, xa0, t[None, :], grid.r.T, dist, noise, law.p)
+        xa_t, log_t = evaluate_dense(
+            loop,
+            xa0,
+            t[None, :],
+            grid.r.T,
+            dist,
+            noise,
+            np.concatenate([law.p, plant.parameter_vector]),
+        )
     except SolverError as exc:
         raise SimulationError(str(exc), 0.0) from exc
     xs = np.vstack([x0, xa_t[:n_steps, : plant.n_states]])
