@@ -454,3 +454,66 @@ def test_bad_sources_raise(tmp_path: Path) -> None:
 def test_point_mass_arm_validates(kwargs: dict, match: str) -> None:
     with raises(ValueError, match=match):
         PointMassArm(**kwargs)
+
+
+# ---------------------------------------------------------------------------- parametric twin
+def test_parametric_twin_equals_pinocchio_for_changed_inertias() -> None:
+    """Oracle: Pinocchio's RNEA/CRBA/gravity of a model whose inertias were changed through
+    Pinocchio's own Inertia type, against the one parametric twin fed the new values."""
+    from hedgedyn.dynamics import (
+        ParametricDynamics,
+        RigidBodyModel,
+        inertial_parameters,
+        with_inertial_parameters,
+    )
+
+    rb = RigidBodyModel.from_urdf()
+    twin = ParametricDynamics.from_model(rb.pinocchio_model)
+    rng = np.random.default_rng(7)
+    changes = {
+        "link1.mass": 42.0,
+        "link2.com_x": 1.0,
+        "link2.com_y": 0.05,
+        "link3.mass": 28.0,
+        "link3.ixx": 0.3,
+        "link3.ixy": 1e-5,
+        "link4.com_z": -0.02,
+        "link4.izz": 0.5,
+    }
+    model = with_inertial_parameters(rb.pinocchio_model, changes)
+    other = RigidBodyModel(model)
+    names, values = inertial_parameters(model)
+    assert names == twin.names and len(names) == 40
+    for _ in range(5):
+        q, v, a = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 4), rng.uniform(-2, 2, 4)
+        np.testing.assert_allclose(
+            np.asarray(twin.inverse_dynamics(q, v, a, values)).ravel(),
+            other.inverse_dynamics(q, v, a),
+            rtol=1e-10,
+            atol=1e-9,
+        )
+        np.testing.assert_allclose(
+            np.asarray(twin.mass_matrix(q, values)), other.mass_matrix(q), rtol=1e-10, atol=1e-10
+        )
+        np.testing.assert_allclose(
+            np.asarray(twin.gravity(q, values)).ravel(), other.gravity(q), rtol=1e-10, atol=1e-9
+        )
+        np.testing.assert_allclose(
+            np.asarray(twin.bias(q, v, values)).ravel(), other.bias(q, v), rtol=1e-10, atol=1e-9
+        )
+
+
+def test_inertial_parameters_read_the_urdf() -> None:
+    from hedgedyn.dynamics import RigidBodyModel, inertial_parameters, kinematic_key
+
+    rb = RigidBodyModel.from_urdf()
+    names, values = inertial_parameters(rb.pinocchio_model)
+    v = dict(zip(names, values))
+    # urdf/hedge_trimmer.urdf: point masses 40, 45, 30, 35 kg with 1e-4 kg m^2 regularisers
+    assert [v[f"link{i}.mass"] for i in range(1, 5)] == [40.0, 45.0, 30.0, 35.0]
+    assert v["link3.ixx"] == 1e-4 and v["link3.ixy"] == 0.0
+    # the kinematic key ignores inertias, not geometry
+    from hedgedyn.dynamics import with_inertial_parameters
+
+    m2 = with_inertial_parameters(rb.pinocchio_model, {"link2.mass": 10.0})
+    assert kinematic_key(m2) == kinematic_key(rb.pinocchio_model)

@@ -365,3 +365,21 @@ def test_wheel_ships_the_default_parameters(tmp_path: Path) -> None:
     builder = WheelBuilder(str(ROOT))
     wheel = next(iter(builder.build(directory=str(tmp_path), versions=["standard"])))
     assert "hedgedyn/data/default_params.toml" in zipfile.ZipFile(wheel).namelist()
+
+
+def test_symbolic_params_put_symbols_in_every_numeric_field() -> None:
+    import casadi as ca
+
+    from hedgedyn.params import symbolic_params
+
+    hp = load_params()
+    names = hp.names()
+    syms = ca.SX.sym("theta", len(names))
+    sym = symbolic_params(hp, dict(zip(names, ca.vertsplit(syms))))
+    assert str(sym.supply.bulk_modulus) == f"theta_{names.index('supply.bulk_modulus')}"
+    k = names.index("joint3.valve.rated_flow")
+    assert str(sym.actuators[2].valve.rated_flow) == f"theta_{k}"
+    # a name not given keeps the template's number; the template is untouched
+    partial = symbolic_params(hp, {"supply.density": ca.SX.sym("rho")})
+    assert partial.supply.bulk_modulus == hp.supply.bulk_modulus
+    assert str(partial.supply.density) == "rho" and hp.supply.density == 870.0

@@ -532,3 +532,168 @@ def test_item10_equilibrium_refuses_an_angle_outside_the_stroke(arm: HydraulicAr
     # rejects this state at t = 0: PhysicsLimitError "outside its cylinder's stroke").
     with raises(ValueError, match=r"joint 2 .*3 rad.*stroke"):
         arm.equilibrium([0.0, 3.0, -2.1, -1.1])
+
+
+# ---------------------------------------------------------------------------- parametric plant
+def _oracle_rates(plant: HydraulicArm, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The explicit rates assembled here from independent pieces: Pinocchio's M and bias of
+    the arm's own model and the actuators' numeric functions (built from floats, not from the
+    parametric structure)."""
+    n = plant.n_joints
+    q, w, h = x[:n], x[n : 2 * n], x[2 * n :]
+    acts = plant.actuators
+    h_dot, refl, loss = (np.asarray(v, dtype=float).ravel() for v in acts.function(q, w, h, u))
+    tau = acts.pressure_torque(q, h)
+    rb = plant.rigid_body
+    M = rb.mass_matrix(q) + np.diag(refl)
+    acc = np.linalg.solve(M, tau - rb.bias(q, w) - loss)
+    return np.concatenate([w, acc, h_dot])
+
+
+_CHANGES = {
+    "supply.bulk_modulus": 9.0e8,
+    "supply.supply_pressure": 1.8e7,
+    "joint1.leakage": 2.0e-12,
+    "joint2.valve.rated_flow": 1.8e-4,
+    "joint2.friction.coulomb": 300.0,
+    "joint3.piston_mass": 5.0,
+    "joint3.mount_distance_1": 0.27,
+    "joint4.viscous_damping": 30.0,
+    "link2.mass": 50.0,
+    "link3.com_x": 0.8,
+    "link4.izz": 0.02,
+}
+
+
+@pytest.mark.parametrize("model", ["load-pressure", "two-chamber"])
+def test_a_perturbed_plant_shares_the_structure_and_has_its_own_dynamics(
+    model, arm, tc_arm
+) -> None:
+    plant = tc_arm if model == "two-chamber" else arm
+    other = plant.with_parameters(_CHANGES)
+    assert other.structure is plant.structure
+    assert other.parameter_names == plant.parameter_names
+    values = other.parameter_values()
+    for name, value in _CHANGES.items():
+        assert values[name] == value
+    assert other.rigid_body.pinocchio_model.inertias[2].mass == 50.0
+    assert other.params.value("joint3.piston_mass") == 5.0
+    rng = np.random.default_rng(3)
+    q0 = np.array([0.1, 1.6, -1.2, 0.4])
+    x0, u0 = other.equilibrium(q0)
+    for _ in range(5):
+        x = x0 * (1 + 0.1 * rng.standard_normal(x0.size)) + 0.01 * rng.standard_normal(x0.size)
+        x[1:3] = np.clip(x[1:3], 1.2, 2.0)  # inside the cylinders' strokes
+        u = rng.uniform(-3, 3, 4)
+        np.testing.assert_allclose(
+            other.rates(x, u), _oracle_rates(other, x, u), rtol=1e-9, atol=1e-9
+        )
+        # and it is not the nominal plant's
+        assert not np.allclose(plant.rates(x, u), other.rates(x, u), rtol=1e-6)
+
+
+def test_parameter_names_cover_hydraulic_and_inertial_parameters(arm) -> None:
+    names = arm.parameter_names
+    assert names[: len(arm.params.names())] == tuple(arm.params.names())
+    assert len(names) == len(arm.params.names()) + 10 * arm.n_joints
+    assert {"link1.mass", "link4.com_z", "link2.ixy"} <= set(names)
+    # the URDF's values (urdf/hedge_trimmer.urdf: m2 = 45 kg at the link's far end)
+    v = arm.parameter_values()
+    assert v["link2.mass"] == 45.0 and v["supply.supply_pressure"] == 1.6e7
+    assert arm.with_parameters({}).fingerprint == arm.fingerprint
+    assert arm.with_parameters({"link2.mass": 45.5}).fingerprint != arm.fingerprint
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"link9.mass": 1.0}, "unknown parameter"),
+        ({"joint2.nonsense": 1.0}, "unknown parameter"),
+        ({"link2.mass": -1.0}, "link2.mass must be positive"),
+        ({"link2.ixx": -1.0}, "positive definite"),
+        ({"supply.bulk_modulus": 0.0}, "bulk_modulus"),
+        ({"link2.mass": float("nan")}, "finite"),
+    ],
+)
+def test_with_parameters_refuses_bad_values(arm, changes, match) -> None:
+    with raises(ValueError, match=match):
+        arm.with_parameters(changes)
+    with raises(TypeError, match="mapping"):
+        arm.with_parameters([("link2.mass", 1.0)])
+
+
+def test_a_perturbed_plant_runs_without_compiling(arm, monkeypatch) -> None:
+    """After one run, a run of a perturbed plant on every engine builds nothing: no C
+    compiler, no new integrator, no new CasADi Function of the loop."""
+    import subprocess
+
+    import casadi as ca
+
+    from hedgedyn.control import PID, PIDGains
+
+    gains = PIDGains(
+        kp=[100.0, 60.0, 25.0, 20.0], ki=[2000.0, 800.0, 150.0, 350.0], kd=[0.2, 0.2, 1.0, 0.01]
+    )
+    pid = PID(gains, dt=1e-3, u_max=arm.rated_voltage, name="PID")
+    ref = hd.paper.reference("top")
+    runs = {}
+    for engine in ("continuous", "rk4", "sampled"):
+        runs[engine] = hd.simulate(arm, pid, ref, t_final=0.05, engine=engine)
+    other = arm.with_parameters({"supply.bulk_modulus": 1.2e9, "link3.mass": 25.0})
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"compiled or built again: {args[:1]}")
+
+    monkeypatch.setattr(subprocess, "run", refuse)
+    monkeypatch.setattr(ca, "integrator", refuse)
+    for engine in ("continuous", "rk4", "sampled"):
+        res = hd.simulate(other, pid, ref, t_final=0.05, engine=engine)
+        assert res.success
+        # the other plant's own dynamics: its states differ from the nominal run's
+        assert np.max(np.abs(res.x[-1] - runs[engine].x[-1])) > 1e-3
+
+
+def test_a_perturbed_plant_run_equals_an_independent_integration(arm) -> None:
+    """The continuous engine on a perturbed plant against SciPy's Radau on the oracle rates
+    of that plant (Pinocchio + numeric actuators) with a continuous PID typed here."""
+    from scipy.integrate import solve_ivp
+
+    other = arm.with_parameters(_CHANGES)
+    ref = hd.paper.reference("top")
+    x0 = hd.paper.initial_state("top", other)
+    kp, ki = np.array([100.0, 60.0, 25.0, 20.0]), np.array([2000.0, 800.0, 150.0, 350.0])
+    kd = np.array([0.2, 0.2, 1.0, 0.01])
+    pid = hd.control.PID(
+        hd.control.PIDGains(kp=kp, ki=ki, kd=kd), dt=1e-3, u_max=other.rated_voltage, name="PID"
+    )
+    n = 4
+    u_max = other.rated_voltage
+
+    def rhs(t, x):
+        q, qd = x[:n], x[n : 2 * n]
+        q_ref, qd_ref, _ = ref(float(t))
+        e = q_ref - q
+        v = kp * e + x[3 * n :] + kd * (qd_ref - qd)
+        u = np.clip(v, -u_max, u_max)
+        pushing = (v != u) & (np.sign(ki * e) == np.sign(v))
+        return np.concatenate([_oracle_rates(other, x[: 3 * n], u), np.where(pushing, 0, ki * e)])
+
+    t = np.linspace(0.0, 0.3, 301)
+    sol = solve_ivp(
+        rhs,
+        (0, 0.3),
+        np.concatenate([x0, np.zeros(n)]),
+        method="Radau",
+        t_eval=t,
+        rtol=1e-10,
+        atol=1e-11,
+    )
+    tight = IdasOptions(
+        reltol=1e-10,
+        atol_angle=1e-11,
+        atol_velocity=1e-10,
+        atol_torque=1e-7,
+        atol_acceleration=1e-8,
+    )
+    res = hd.simulate(other, pid, ref, t_final=0.3, x0=x0, options=tight)
+    assert np.max(np.abs(res.q - sol.y[:n].T)) < 1e-8
