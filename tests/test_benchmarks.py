@@ -181,3 +181,19 @@ def test_scripts_run_from_any_folder(script, tmp_path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("usage:")
+
+
+def test_parametric_benchmark_runs_and_checks_its_runs() -> None:
+    import parametric  # benchmarks/parametric.py
+
+    row = parametric.run("rk4", repeats=1, t_final=0.05)
+    assert row["engine"] == "rk4" and row["new_plant_s"] >= row["new_plant_build_s"] > 0
+    arm = hd.HydraulicArm.default()
+    changes = parametric.draw_changes(arm, np.random.default_rng(1))
+    # every draw is a valid plant of the same structure, inside the declared ranges
+    plant = arm.with_parameters(changes)
+    assert plant.structure is arm.structure
+    for name, value in changes.items():
+        if name in arm.params.ranges:
+            lo, hi = arm.params.ranges[name]
+            assert lo <= value <= hi or name.endswith("coulomb")

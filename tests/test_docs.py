@@ -63,6 +63,7 @@ def test_item16_toctrees_are_curated_not_globbed() -> None:
         "anfis",
         "custom_controller",
         "model_based",
+        "parametric",
         "sweep",
         "calibration",
     ]

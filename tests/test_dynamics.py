@@ -508,7 +508,7 @@ def test_inertial_parameters_read_the_urdf() -> None:
 
     rb = RigidBodyModel.from_urdf()
     names, values = inertial_parameters(rb.pinocchio_model)
-    v = dict(zip(names, values))
+    v = dict(zip(names, values, strict=True))
     # urdf/hedge_trimmer.urdf: point masses 40, 45, 30, 35 kg with 1e-4 kg m^2 regularisers
     assert [v[f"link{i}.mass"] for i in range(1, 5)] == [40.0, 45.0, 30.0, 35.0]
     assert v["link3.ixx"] == 1e-4 and v["link3.ixy"] == 0.0

@@ -375,7 +375,7 @@ def test_symbolic_params_put_symbols_in_every_numeric_field() -> None:
     hp = load_params()
     names = hp.names()
     syms = ca.SX.sym("theta", len(names))
-    sym = symbolic_params(hp, dict(zip(names, ca.vertsplit(syms))))
+    sym = symbolic_params(hp, dict(zip(names, ca.vertsplit(syms), strict=True)))
     assert str(sym.supply.bulk_modulus) == f"theta_{names.index('supply.bulk_modulus')}"
     k = names.index("joint3.valve.rated_flow")
     assert str(sym.actuators[2].valve.rated_flow) == f"theta_{k}"

@@ -580,7 +580,7 @@ def test_a_perturbed_plant_shares_the_structure_and_has_its_own_dynamics(
     assert other.params.value("joint3.piston_mass") == 5.0
     rng = np.random.default_rng(3)
     q0 = np.array([0.1, 1.6, -1.2, 0.4])
-    x0, u0 = other.equilibrium(q0)
+    x0, _ = other.equilibrium(q0)
     for _ in range(5):
         x = x0 * (1 + 0.1 * rng.standard_normal(x0.size)) + 0.01 * rng.standard_normal(x0.size)
         x[1:3] = np.clip(x[1:3], 1.2, 2.0)  # inside the cylinders' strokes

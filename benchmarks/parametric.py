@@ -1,0 +1,120 @@
+"""A perturbed plant against the nominal one: what does the first run of a new plant cost?
+
+Every numeric parameter of the plant is an input of its compiled loop
+(:class:`hedgedyn.plant.PlantStructure`), so a plant of the same structure with other values
+should cost what a warm run of the nominal plant costs. Measured in one process, one after the
+other, per engine (10 s, top case, the paper's PID with its tuned gains, default options):
+
+``warm nominal``
+    a fresh controller (``hd.paper.controller("PID", arm, tuned=...)``) on the nominal arm,
+    after one warm-up run of that engine;
+``new plant``
+    ``arm.with_parameters(draw)`` with a draw of every ranged hydraulic parameter and the link
+    masses from their declared ranges (a new plant each repeat), its equilibrium, a fresh
+    controller, and the run; ``build`` is the plant and its initial state alone.
+
+Each run's result is checked (success, MAE finite, and for the new plant different from the
+nominal's) before its time is reported. Times are medians of ``--repeats``.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/parametric.py [--repeats 5] [--json out.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+import hedgedyn as hd
+
+ENGINES = ("continuous", "rk4", "sampled")
+
+
+def draw_changes(arm: Any, rng: np.random.Generator) -> dict[str, float]:
+    """A random plant: every hydraulic parameter with a range, uniform in it (Coulomb
+    friction capped at the static level), and the link masses within +-20 %."""
+    hp = arm.params
+    changes = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in hp.ranges.items() if hi > lo}
+    for j in range(1, arm.n_joints + 1):
+        c, s = f"joint{j}.friction.coulomb", f"joint{j}.friction.static"
+        changes[c] = min(changes.get(c, hp.value(c)), changes.get(s, hp.value(s)))
+    values = arm.parameter_values()
+    for j in range(1, arm.n_joints + 1):
+        name = f"link{j}.mass"
+        changes[name] = values[name] * float(rng.uniform(0.8, 1.2))
+    return changes
+
+
+def run(engine: str, repeats: int, t_final: float, seed: int = 0) -> dict[str, Any]:
+    """Time the warm nominal run and the first run of new plants on ``engine``."""
+    arm = hd.HydraulicArm.default()
+    tuned = hd.paper.base_gains("top", arm)
+    ref = hd.paper.reference("top")
+    x0 = hd.paper.initial_state("top", arm)
+
+    def one(plant: Any, start: Any) -> Any:
+        ctrl = hd.paper.controller("PID", plant, tuned=tuned)
+        res = hd.simulate(plant, ctrl, ref, t_final=t_final, x0=start, engine=engine)
+        if not (res.success and np.all(np.isfinite(res.metrics().mae))):
+            raise RuntimeError(f"{engine}: run failed: {res.message}")
+        return res
+
+    nominal = one(arm, x0)  # warm-up: builds (and on first use compiles) the loop
+    warm = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        one(arm, x0)
+        warm.append(time.perf_counter() - t0)
+    rng = np.random.default_rng(seed)
+    first, build = [], []
+    for _ in range(repeats):
+        changes = draw_changes(arm, rng)
+        t0 = time.perf_counter()
+        plant = arm.with_parameters(changes)
+        start = hd.paper.initial_state("top", plant)
+        t1 = time.perf_counter()
+        res = one(plant, start)
+        t2 = time.perf_counter()
+        if plant.structure is not arm.structure:
+            raise RuntimeError("the perturbed plant has another structure")
+        if np.allclose(res.metrics().mae, nominal.metrics().mae, rtol=1e-6):
+            raise RuntimeError("the perturbed plant tracked exactly as the nominal one")
+        build.append(t1 - t0)
+        first.append(t2 - t0)
+    w, f, b = (statistics.median(v) for v in (warm, first, build))
+    return {
+        "engine": engine,
+        "warm_nominal_s": w,
+        "new_plant_s": f,
+        "new_plant_build_s": b,
+        "ratio_new_over_warm": f / w,
+        "ratio_run_only": (f - b) / w,
+    }
+
+
+def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--t-final", type=float, default=10.0)
+    parser.add_argument("--engines", nargs="+", default=list(ENGINES), choices=ENGINES)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args(argv)
+    rows = [run(e, args.repeats, args.t_final) for e in args.engines]
+    print(f"{'engine':<11} {'warm nominal':>13} {'new plant':>10} {'(build)':>8} {'ratio':>6}")
+    for r in rows:
+        print(
+            f"{r['engine']:<11} {r['warm_nominal_s']:>12.3f}s {r['new_plant_s']:>9.3f}s "
+            f"{r['new_plant_build_s']:>7.3f}s {r['ratio_new_over_warm']:>6.2f}"
+        )
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(rows, fh, indent=2)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
