@@ -25,6 +25,7 @@ motor.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import sys
 from collections.abc import Mapping
@@ -618,14 +619,19 @@ def load_params(path: str | Path | None = None) -> HydraulicParams:
     """
     file = default_params_path() if path is None else Path(path)
     try:
-        with file.open("rb") as fh:
-            data = tomllib.load(fh)
+        raw = file.read_bytes()
+        data = tomllib.loads(raw.decode("utf-8")) if _loaded_key(file, raw) not in _LOADED else {}
     except FileNotFoundError:
         raise DataNotFoundError(f"no parameter file {str(file)!r}") from None
     except IsADirectoryError:
         raise InputError(f"{str(file)!r} is a directory, not a parameter file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{file.name} is not a valid TOML file: {exc}") from None
+    # a study loads the defaults once per plant: the parsed set is kept for the same bytes
+    # (the sets are frozen, so sharing one is safe)
+    stamp = _loaded_key(file, raw)
+    if stamp in _LOADED:
+        return _LOADED[stamp]
     joints = sorted(
         (k for k in data if k.startswith("joint")),
         key=lambda k: int(k[5:]) if k[5:].isdigit() else -1,
@@ -637,6 +643,16 @@ def load_params(path: str | Path | None = None) -> HydraulicParams:
     meta: dict[str, dict[str, Any]] = {"sources": {}, "ranges": {}}
     supply = SupplyParams(**_values(data["supply"], SupplyParams, "supply", meta))
     acts = tuple(_actuator(data[name], name, meta) for name in expected)
-    return HydraulicParams(
+    out = HydraulicParams(
         supply=supply, actuators=acts, ranges=meta["ranges"], sources=meta["sources"]
     )
+    _LOADED[stamp] = out
+    return out
+
+
+#: Parameter sets read by :func:`load_params`, by (path, SHA-256 of the file's bytes).
+_LOADED: dict[tuple[str, str], HydraulicParams] = {}
+
+
+def _loaded_key(file: Path, raw: bytes) -> tuple[str, str]:
+    return (str(file.resolve()), hashlib.sha256(raw).hexdigest())

@@ -383,3 +383,17 @@ def test_symbolic_params_put_symbols_in_every_numeric_field() -> None:
     partial = symbolic_params(hp, {"supply.density": ca.SX.sym("rho")})
     assert partial.supply.bulk_modulus == hp.supply.bulk_modulus
     assert str(partial.supply.density) == "rho" and hp.supply.density == 870.0
+
+
+def test_load_params_reads_a_file_again_only_when_it_changed(tmp_path) -> None:
+    from hedgedyn.params import default_params_path
+
+    assert load_params() is load_params()  # parsed once
+    f = tmp_path / "p.toml"
+    text = default_params_path().read_text()
+    f.write_text(text)
+    first = load_params(f)
+    assert load_params(f) is first
+    f.write_text(text.replace("value = 870.0", "value = 880.0", 1))  # the oil density
+    second = load_params(f)
+    assert second.supply.density == 880.0 and first.supply.density == 870.0
