@@ -429,8 +429,8 @@ class PlantStructure:
     A structure is the rigid body's kinematic tree (joint types, axes, placements), the
     actuators' kinds and models (cylinder model, valve model, saturation, piston dynamics,
     orientation) and the parameter names; the parameter vector :math:`\theta` (SI units,
-    :attr:`parameter_names`) is an input of every Function here. Arms of equal structure get
-    the same object (:func:`plant_structure`), so a perturbed plant, a sweep row or a gradient
+    :attr:`HydraulicArm.parameter_names`) is an input of every Function here. Arms of equal
+    structure get the same object (:func:`plant_structure`), so a perturbed plant, a sweep row or a gradient
     reuses everything compiled for the first.
 
     Every Function takes ``theta`` as its last input: ``dae_function(x, z, p, theta) -> (ode,
@@ -811,9 +811,10 @@ class HydraulicArm:
 
     @property
     def parametric(self) -> bool:
-        """Whether this arm's parameters are inputs of its compiled functions (shared by every
-        arm of the same :attr:`structure`); false for a variant whose rigid body is not the
-        symbolic twin (e.g. Pinocchio in the loop), which compiles its own."""
+        """Whether this arm's parameters are inputs of its compiled functions, shared by every
+        arm of the same :class:`PlantStructure` (the attribute ``structure``); false for a
+        variant whose rigid body is not the symbolic twin (e.g. Pinocchio in the loop), which
+        compiles its own."""
         return self.structure.parametric
 
     @property
@@ -999,7 +1000,7 @@ class HydraulicArm:
         options : IdasOptions, optional
             Tolerances; :class:`IdasOptions` defaults if omitted.
         parametric : bool
-            Return the integrator of the arm's :attr:`structure` instead, whose ``p`` is
+            Return the integrator of the arm's :class:`PlantStructure` instead, whose ``p`` is
             ``(u, tau_d, theta)`` with ``theta`` = :attr:`parameter_vector`: built once for
             every arm of the structure (what the ``"sampled"`` engine uses).
         """

@@ -42,6 +42,13 @@ def optimised() -> tuple[list[list[Anfis]], dict]:
 
 # ---------------------------------------------------------------- shipped networks
 
+#: The shipped networks were trained for the base gains in their manifest; today's tuning must
+#: give those gains within this. The tuner's Nelder-Mead optimum moves with the last bits of
+#: the plant's arithmetic: when the plant's parameters became inputs of its functions (other
+#: rounding in the linearisation), joint 2's ki and kd moved by 7e-6 (top) and 2.8e-5 (side)
+#: relative. A network's inputs scale with the gains, so such a change is far below its fit.
+GAIN_RTOL = 1e-4
+
 
 def test_expert_networks_reproduce_the_fis_surfaces(expert) -> None:
     """Oracle: the Mamdani FIS itself, on fresh random points (not the training data)."""
@@ -63,9 +70,9 @@ def test_every_case_has_its_optimised_networks(case, arm, tuned, tuned_side) -> 
     nets, manifest = _shipped("optimised", case)
     assert manifest["case"] == case and len(nets) == 4
     t = tuned if case == "top" else tuned_side
-    np.testing.assert_allclose(manifest["base_gains"], t.gains.as_array(), rtol=1e-6)
-    np.testing.assert_allclose(manifest["e_max"], t.e_max, rtol=1e-6)
-    np.testing.assert_allclose(manifest["ec_max"], t.ec_max, rtol=1e-6)
+    np.testing.assert_allclose(manifest["base_gains"], t.gains.as_array(), rtol=GAIN_RTOL)
+    np.testing.assert_allclose(manifest["e_max"], t.e_max, rtol=GAIN_RTOL)
+    np.testing.assert_allclose(manifest["ec_max"], t.ec_max, rtol=GAIN_RTOL)
 
 
 def test_optimised_fit_step_reproduces_the_shipped_networks(arm, tuned, optimised) -> None:
@@ -74,8 +81,8 @@ def test_optimised_fit_step_reproduces_the_shipped_networks(arm, tuned, optimise
     stated bounds, and the manifest was made with the default settings for these gains."""
     nets, manifest = optimised
     assert manifest["settings"] == SETTINGS.as_dict()
-    np.testing.assert_allclose(manifest["base_gains"], tuned.gains.as_array(), rtol=1e-6)
-    np.testing.assert_allclose(manifest["e_max"], tuned.e_max, rtol=1e-6)
+    np.testing.assert_allclose(manifest["base_gains"], tuned.gains.as_array(), rtol=GAIN_RTOL)
+    np.testing.assert_allclose(manifest["e_max"], tuned.e_max, rtol=GAIN_RTOL)
     o = manifest["optimisation"]
     sched = apid.OptimisedSchedule(
         tables=np.array(o["tables"]),
