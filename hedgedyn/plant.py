@@ -430,8 +430,8 @@ class PlantStructure:
     actuators' kinds and models (cylinder model, valve model, saturation, piston dynamics,
     orientation) and the parameter names; the parameter vector :math:`\theta` (SI units,
     :attr:`HydraulicArm.parameter_names`) is an input of every Function here. Arms of equal
-    structure get the same object (:func:`plant_structure`), so a perturbed plant, a sweep row or a gradient
-    reuses everything compiled for the first.
+    structure get the same object (:func:`plant_structure`), so a perturbed plant, a sweep row
+    or a gradient reuses everything compiled for the first.
 
     Every Function takes ``theta`` as its last input: ``dae_function(x, z, p, theta) -> (ode,
     alg)`` with ``p = (u, tau_d)``, ``acc(x, p, theta)``, ``rates(x, u, tau_d, theta)``,
