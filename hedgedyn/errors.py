@@ -16,7 +16,9 @@ and ``except ImportError`` keep working::
     │   └── UnsupportedControllerError       a controller lacks the form an engine needs
     ├── SolverError (RuntimeError)           a numerical solver or evaluation failed
     │   ├── SimulationError                  an integration failed (time, solver's message)
-    │   │   └── PhysicsError                 the run left the model's physical domain
+    │   │   ├── PhysicsError                 the run left the model's physical domain
+    │   │   ├── BudgetError                  the run used up its step or wall-clock budget
+    │   │   └── IncompleteRunError           metrics asked of a run that did not finish
     │   └── TuningError                      no controller design meets its constraints
     ├── NumericalError (FloatingPointError)  a computation became non-finite
     ├── CompilerError (RuntimeError)         no C compiler, or compiling failed
@@ -32,11 +34,13 @@ and :class:`hedgedyn.fuzzy.FisFormatError`.
 from __future__ import annotations
 
 __all__ = [
+    "BudgetError",
     "CompilerError",
     "DataNotFoundError",
     "HedgedynError",
     "HedgedynWarning",
     "InputError",
+    "IncompleteRunError",
     "InputTypeError",
     "MissingDependencyError",
     "NumericalError",
@@ -121,6 +125,24 @@ class SimulationError(SolverError):
 class PhysicsError(SimulationError):
     """The run left the model's physical domain (a cylinder beyond its stroke, a pressure
     beyond the supply pressure, ...): the numbers after that time mean nothing."""
+
+
+class BudgetError(SimulationError):
+    """A run used up its budget (``max_steps`` integrator steps or ``max_wall_time`` seconds of
+    wall-clock time, :func:`hedgedyn.simulate`) before its final time; ``time`` is the
+    simulated time (s) it reached."""
+
+
+class IncompleteRunError(SimulationError):
+    """Tracking metrics were asked of a run that did not reach its final time
+    (:meth:`hedgedyn.SimulationResult.metrics`): over the part that was simulated they would
+    read as the controller's performance. ``time`` is the simulated time (s) reached; the
+    message is the whole explanation (it carries the run's own failure message)."""
+
+    def __init__(self, message: str, time: float) -> None:
+        self.time = float(time)
+        self.solver_message = message
+        SolverError.__init__(self, message)
 
 
 class NumericalError(HedgedynError, FloatingPointError):

@@ -41,8 +41,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, map_rows, scratch_dir
 from hedgedyn.control import ContinuousLaw
-from hedgedyn.errors import InputError, SimulationError, SolverError, UnsupportedControllerError
+from hedgedyn.errors import (
+    BudgetError,
+    InputError,
+    SimulationError,
+    SolverError,
+    UnsupportedControllerError,
+)
 from hedgedyn.plant import IdasOptions, check_tolerance_length
+from hedgedyn.simulation.budget import SEGMENT_TIME, Interrupts, RunBudget, interruptible
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
@@ -55,7 +62,9 @@ from hedgedyn.simulation.result import SimulationResult
 __all__ = [
     "DEFAULT_OPTIONS",
     "closed_loop_dae",
+    "consistent_accelerations",
     "controller_continuous_law",
+    "segment_samples",
     "simulate_continuous",
 ]
 
@@ -171,8 +180,17 @@ def simulate_continuous(
     options: IdasOptions | None = None,
     jit: bool | str = "auto",
     raise_on_failure: bool = True,
+    max_steps: int | None = None,
+    max_wall_time: float | None = None,
 ) -> SimulationResult:
-    """Simulate the continuous-time closed loop in one IDAS call, outputs every ``dt``.
+    """Simulate the continuous-time closed loop with IDAS, outputs every ``dt``.
+
+    The run is integrated in segments of :data:`~hedgedyn.simulation.budget.SEGMENT_TIME`
+    (1 s) of simulated time, one IDAS call each, the states and the algebraic accelerations
+    carried over: between segments the budgets and Ctrl-C are checked
+    (:mod:`~hedgedyn.simulation.budget`). The first call starts from consistent algebraic
+    values, the plant's accelerations at the initial state under the law's first output
+    (:func:`consistent_accelerations`), so IDAS's initial-condition search starts converged.
 
     Parameters
     ----------
@@ -200,12 +218,21 @@ def simulate_continuous(
         disk (:func:`hedgedyn._jit.compile_function`); ``"auto"``: when a C compiler is present
         and the plant is fully symbolic. The first run of a new controller structure compiles
         (seconds); later runs, in any process, load the library.
+    raise_on_failure : bool
+        Raise on failure (default); otherwise return the samples up to it, ``success=False``.
+    max_steps : int, optional
+        IDAS steps of the whole run (default: :data:`~hedgedyn.simulation.budget.
+        DEFAULT_STEPS_PER_SAMPLE` per sample), checked after every segment.
+    max_wall_time : float, optional
+        Wall-clock seconds the integration may take (no limit by default), checked after
+        every segment.
 
     Returns
     -------
     SimulationResult
         ``u`` and the logs are the law evaluated at the output times; ``stats`` holds
-        ``engine`` (``"continuous"``) and IDAS's counters over the whole run.
+        ``engine`` (``"continuous"``), IDAS's counters summed over the segments and
+        ``segments`` (the IDAS calls).
 
     Raises
     ------
@@ -213,12 +240,78 @@ def simulate_continuous(
         If the controller has no continuous law.
     hedgedyn.errors.SimulationError
         If IDAS fails (its message and, where IDAS states it, the time), a state becomes
-        non-finite, or a cylinder leaves its stroke.
+        non-finite, or a cylinder leaves its stroke; :class:`~hedgedyn.errors.BudgetError`
+        if a budget is used up (the time reached).
+    KeyboardInterrupt
+        On Ctrl-C, as itself (never as a simulation failure).
     """
+    with interruptible() as interrupts:
+        return _simulate_continuous(
+            plant,
+            controller,
+            reference,
+            interrupts,
+            t_final=t_final,
+            dt=dt,
+            x0=x0,
+            disturbance=disturbance,
+            options=options,
+            jit=jit,
+            raise_on_failure=raise_on_failure,
+            max_steps=max_steps,
+            max_wall_time=max_wall_time,
+        )
+
+
+def consistent_accelerations(
+    plant: Any,
+    law: ContinuousLaw,
+    x0: NDArray[np.float64],
+    r0: NDArray[np.float64],
+    tau_d0: ArrayLike,
+) -> NDArray[np.float64]:
+    """The algebraic accelerations (rad/s^2) consistent with the closed loop's initial state.
+
+    The plant's ``acceleration(x0, u0, tau_d0)`` under the law's first output
+    ``u0 = law(x_c0, 0, r0, y(x0), p)``: IDAS's initial-condition calculation (``calc_ic``)
+    then starts from a root of the algebraic equation and converges at its first Newton
+    iterate. (The algebraic equation is linear in the accelerations, so even from zeros the
+    search is one Newton step; given consistent values it needs no line search, the loop that
+    hung when its weights were not finite.) Zeros if the plant has no ``acceleration`` or the
+    values are not finite (IDAS's search then starts from there, as it did before).
+    """
+    n = plant.n_joints
+    accel = getattr(plant, "acceleration", None)
+    if accel is None:
+        return np.zeros(n)
+    y0 = plant.outputs(x0)
+    u0 = np.asarray(law.function(law.x0, 0.0, r0, y0, law.p)[0], dtype=float).ravel()
+    z0 = np.asarray(accel(x0, u0, np.asarray(tau_d0, dtype=float).ravel()), dtype=float)
+    return z0 if z0.shape == (n,) and np.all(np.isfinite(z0)) else np.zeros(n)
+
+
+def _simulate_continuous(
+    plant: Any,
+    controller: Any,
+    reference: Callable[..., Any],
+    interrupts: Interrupts,
+    *,
+    t_final: float,
+    dt: float,
+    x0: ArrayLike | None,
+    disturbance: Callable[[float], ArrayLike] | None,
+    options: IdasOptions | None,
+    jit: bool | str,
+    raise_on_failure: bool,
+    max_steps: int | None,
+    max_wall_time: float | None,
+) -> SimulationResult:
     law = controller_continuous_law(controller)
     grid = prepare_run(plant, controller, reference, t_final=t_final, dt=dt, x0=x0)
     t = grid.t
     n = plant.n_joints
+    n_samples = t.size - 1
+    budget = RunBudget.of(max_steps, max_wall_time, n_samples)
     options = options or DEFAULT_OPTIONS
     plant.check_stroke(grid.x0[:n], 0.0)
     if disturbance is None:
@@ -239,40 +332,78 @@ def simulate_continuous(
             "jit=True needs a C compiler and a fully symbolic (SX) plant; use jit=False"
         )
     use_jit = bool(can_jit if jit == "auto" else jit)
-    F, _ = _integrator(plant, law, reference, grid, options, d_expr, use_jit)
-    xa0 = np.concatenate([grid.x0, law.x0])
-    names = F.name_in()
-    values = {"x0": xa0, "z0": np.zeros(n), "p": law.p}
-    if "u" in names and F.numel_in(names.index("u")) > 0:
-        assert dist is not None  # a piecewise-constant input only when sampled
-        values["u"] = dist[:-1].T
-    args = [values.get(name, np.zeros(F.numel_in(i))) for i, name in enumerate(names)]
-    st: dict[str, Any] = {}
-    try:
-        outs = dict(zip(F.name_out(), evaluate_dense(F, *args, stats=st), strict=True))
-    except SolverError as exc:
-        # IDAS stopped at tcur: the output rows before it are valid
-        t_fail = float(exc.stats.get("tcur", math.nan))
-        err = SimulationError(str(exc).split(" failed: ", 1)[-1], t_fail)
-        if raise_on_failure or not exc.partial or not math.isfinite(t_fail):
-            raise err from exc
-        n_ok = int(np.searchsorted(t[1:], t_fail, side="right"))
-        xf = np.asarray(exc.partial[F.name_out().index("xf")])[:n_ok]
-        xa = np.vstack([xa0, xf])
-        return _result(plant, law, controller, grid, use_jit, xa, st, str(err), F.class_name())
-    xa = np.vstack([xa0, outs["xf"]])
+    segment = segment_samples(float(dt), n_samples)
+    loops, _ = _integrator(plant, law, reference, grid, options, d_expr, use_jit, segment)
+    xa = np.empty((t.size, grid.x0.size + law.x0.size))
+    xa[0] = np.concatenate([grid.x0, law.x0])
+    tau_d0 = dist[0] if dist is not None else np.asarray(ca.DM(d_expr(0.0)), dtype=float).ravel()
+    z = consistent_accelerations(plant, law, grid.x0, grid.r[0], np.broadcast_to(tau_d0, (n,)))
+    st = dict.fromkeys(_STATS, 0)
+    failure: SimulationError | None = None
+    k0, segments = 0, 0
+    budget.start()
+    while k0 < n_samples:
+        length = min(segment, n_samples - k0)
+        F = loops[length]
+        names = F.name_in()
+        values = {"x0": xa[k0], "z0": z, "p": np.append(law.p, t[k0])}
+        if "u" in names and F.numel_in(names.index("u")) > 0:
+            assert dist is not None  # a piecewise-constant input only when sampled
+            values["u"] = dist[k0 : k0 + length].T
+        args = [values.get(name, np.zeros(F.numel_in(i))) for i, name in enumerate(names)]
+        seg_st: dict[str, Any] = {}
+        try:
+            outs = dict(zip(F.name_out(), evaluate_dense(F, *args, stats=seg_st), strict=True))
+        except SolverError as exc:
+            interrupts.check()
+            # IDAS stopped at tcur (from the segment's start): the rows before it are valid
+            t_fail = float(t[k0]) + float(exc.stats.get("tcur", math.nan))
+            if not math.isfinite(t_fail):
+                t_fail = float(t[k0])
+            failure = SimulationError(str(exc).split(" failed: ", 1)[-1], t_fail)
+            failure.__cause__ = exc
+            _add_stats(st, exc.stats)
+            n_ok = int(np.searchsorted(t[k0 + 1 : k0 + length + 1], t_fail, side="right"))
+            if exc.partial:
+                xf = np.asarray(exc.partial[F.name_out().index("xf")])[:n_ok]
+                xa[k0 + 1 : k0 + 1 + n_ok] = xf
+            else:
+                n_ok = 0
+            k0 += n_ok
+            break
+        interrupts.check()
+        _add_stats(st, seg_st)
+        segments += 1
+        xa[k0 + 1 : k0 + length + 1] = outs["xf"]
+        z = outs["zf"][-1]
+        k0 += length
+        why = budget.exceeded(int(st["nsteps"])) if k0 < n_samples else None
+        if why is not None:
+            failure = BudgetError(why, float(t[k0]))
+            break
     return _result(
         plant,
         law,
         controller,
         grid,
         use_jit,
-        xa,
-        st,
-        "",
+        xa[: k0 + 1],
+        {**st, "segments": segments},
+        failure,
         F.class_name(),
         raise_on_failure=raise_on_failure,
     )
+
+
+def segment_samples(dt: float, n_samples: int) -> int:
+    """Output intervals per segment of the continuous engine: ``SEGMENT_TIME / dt``, at least
+    one, at most the run."""
+    return int(min(max(1, round(SEGMENT_TIME / dt)), max(n_samples, 1)))
+
+
+def _add_stats(total: dict[str, int], st: dict[str, Any]) -> None:
+    for key in _STATS:
+        total[key] += int(st.get(key, 0) or 0)
 
 
 def _result(
@@ -283,15 +414,21 @@ def _result(
     use_jit: bool,
     xa: NDArray[np.float64],
     st: dict[str, Any],
-    failure: str,
+    failure: SimulationError | None,
     solver: str,
     *,
     raise_on_failure: bool = False,
 ) -> SimulationResult:
-    """The result of the rows ``xa`` (plant and controller states) on the grid's first times."""
+    """The result of the rows ``xa`` (plant and controller states) on the grid's first times.
+
+    ``failure``: why the run stopped before the grid's end (None if it did not); a sample
+    that left physics before it is reported instead (the first failure), raised with
+    ``raise_on_failure``.
+    """
     t = grid.t[: xa.shape[0]]
     n_c = law.x0.size
-    keep, success, message = slice(0, t.size), not failure, failure
+    keep, success = slice(0, t.size), failure is None
+    message = "" if failure is None else str(failure)
     fail = first_failure(plant, t, xa[:, : plant.n_states])
     if fail is None and not np.all(np.isfinite(xa)):
         k = int(np.argmin(np.all(np.isfinite(xa), axis=1)))
@@ -301,6 +438,8 @@ def _result(
         if raise_on_failure:
             raise err
         keep, success, message = kept_rows(xa, k), False, str(err)
+    elif failure is not None and raise_on_failure:
+        raise failure
     t = t[keep]
     xs, xc = xa[keep, : plant.n_states], xa[keep, plant.n_states :]
     y = plant.outputs(xs)
@@ -324,6 +463,7 @@ def _result(
             "controller_states": int(n_c),
             "samples": int(t.size - 1),
             **{k: int(st.get(k, 0)) for k in _STATS},
+            "segments": int(st.get("segments", 0)),
         },
         success=success,
         message=message,
@@ -339,8 +479,13 @@ def _integrator(
     options: IdasOptions,
     d_expr: Any,
     jit: bool,
-) -> tuple[ca.Function, int]:
-    """The closed-loop IDAS integrator over the grid, cached on the plant.
+    segment: int,
+) -> tuple[dict[int, ca.Function], int]:
+    """The closed-loop IDAS integrators of the grid's segments, by length, cached on the plant.
+
+    Each integrates ``length`` output intervals from time 0; the DAE's time is ``t + t0``,
+    ``t0`` (the segment's start, s) the last entry of ``p``, so one integrator serves every
+    segment of its length (a run of ``segment`` intervals per segment needs one or two).
 
     With ``jit`` the DAE and its Jacobian are generated to C and compiled once
     (:func:`hedgedyn._jit.compile_function`, cached on disk across processes), and IDAS calls
@@ -357,6 +502,7 @@ def _integrator(
         options,
         id(d_expr),
         jit,
+        segment,
     )
     cache: dict[tuple, tuple[Any, ...]] = plant.__dict__.setdefault("_continuous_loops", {})
     hit = cache.get(key)
@@ -376,16 +522,25 @@ def _integrator(
     )
     S = type(dae["x"])
     u_in = dae.get("u", S(0, 1))
+    t0 = S.sym("t0")  # the segment's start: the DAE's time is t0 + t
+    ode, alg = ca.substitute([dae["ode"], dae["alg"]], [dae["t"]], [dae["t"] + t0])
     oracle = ca.Function(
         "closed_loop_dae",
-        [dae["t"], dae["x"], dae["z"], dae["p"], u_in],
-        [dae["ode"], dae["alg"], S(0, 1), S(0, 1)],
+        [dae["t"], dae["x"], dae["z"], ca.vertcat(dae["p"], t0), u_in],
+        [ode, alg, S(0, 1), S(0, 1)],
         ["t", "x", "z", "p", "u"],
         ["ode", "alg", "quad", "zero"],
     )
     if jit:
         oracle = compile_function(oracle, with_jacobian=True)
+    n_samples, dt = t.size - 1, float(t[1] - t[0])
+    lengths = {min(segment, n_samples), n_samples % segment or segment}
     with scratch_dir():
-        F = ca.integrator("closed_loop", "idas", oracle, 0.0, t[1:].tolist(), opts)
+        F = {
+            m: ca.integrator(
+                "closed_loop", "idas", oracle, 0.0, (dt * np.arange(1, m + 1)).tolist(), opts
+            )
+            for m in sorted(lengths)
+        }
     cache[key] = (F, law.function, reference, d_expr, n_c)
     return F, n_c

@@ -165,9 +165,15 @@ class TrackingMetrics:
     """Time after which the error stays within ``band`` (s); ``inf`` if it never does."""
     band: float
     """Band used for :attr:`tracking_time` (rad)."""
+    complete: bool = True
+    """False for the metrics of a failed run's kept samples
+    (:meth:`~hedgedyn.simulation.result.SimulationResult.metrics` with ``partial=True``): not
+    the run's metrics, those of the part before it stopped."""
 
-    def as_dict(self) -> dict[str, list[float] | float]:
-        """Return the metrics as plain lists (JSON-friendly)."""
+    def as_dict(self) -> dict[str, list[float] | float | bool]:
+        """Return the metrics as plain lists (JSON-friendly); ``"complete": False`` is added
+        for the metrics of a failed run's kept samples."""
+        extra: dict[str, bool] = {} if self.complete else {"complete": False}
         return {
             "mae": [float(x) for x in self.mae],
             "rmse": [float(x) for x in self.rmse],
@@ -175,6 +181,7 @@ class TrackingMetrics:
             "overshoot": [float(x) for x in self.overshoot],
             "tracking_time": [float(x) for x in self.tracking_time],
             "band": float(self.band),
+            **extra,
         }
 
 

@@ -8,13 +8,13 @@ along the first axis and ``len(t)`` rows; per-joint arrays have ``n_joints`` col
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hedgedyn.errors import InputError
+from hedgedyn.errors import IncompleteRunError, InputError
 from hedgedyn.simulation.metrics import TrackingMetrics, tracking_metrics
 
 if TYPE_CHECKING:
@@ -259,8 +259,42 @@ class SimulationResult:
         fig.tight_layout()
         return fig
 
-    def metrics(self, *, band: float = 0.01) -> TrackingMetrics:
-        """Tracking metrics of the run (Table 1: MAE, RMSE; see :mod:`.metrics`)."""
+    def metrics(self, *, band: float = 0.01, partial: bool = False) -> TrackingMetrics:
+        """Tracking metrics of the run (Table 1: MAE, RMSE; see :mod:`.metrics`).
+
+        A run that failed (``success`` false) has no metrics of its own: over the samples it
+        kept, a run that stopped early reads as good tracking (one that failed at its start
+        as perfect tracking), so this raises unless ``partial`` asks for them.
+
+        Parameters
+        ----------
+        band : float
+            Band of the tracking time (rad).
+        partial : bool
+            For a failed run, the metrics of the samples it kept, flagged
+            ``complete=False`` (and still an error if it kept none).
+
+        Raises
+        ------
+        hedgedyn.errors.IncompleteRunError
+            If the run failed (naming the time it reached and why) and ``partial`` is false,
+            or it kept no sample.
+        hedgedyn.errors.InputError
+            For an open-loop run, which has no reference.
+        """
         if self.q_ref is None:
             raise InputError("this run has no reference (open loop): no tracking metrics")
-        return tracking_metrics(self.t, self.q, self.q_ref, band=band)
+        if not self.success and (not partial or self.t.size == 0):
+            reached = float(self.t[-1]) if self.t.size else float(self.stats.get("t_reached", 0))
+            kept = (
+                f"{self.t.size} samples kept; metrics(partial=True) gives theirs"
+                if self.t.size
+                else "no sample kept"
+            )
+            raise IncompleteRunError(
+                f"no tracking metrics: the run of {self.controller or 'the controller'!r} did "
+                f"not finish ({kept}); {self.message}",
+                reached,
+            )
+        m = tracking_metrics(self.t, self.q, self.q_ref, band=band)
+        return m if self.success else replace(m, complete=False)

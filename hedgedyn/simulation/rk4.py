@@ -40,7 +40,14 @@ from numpy.typing import NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense
 from hedgedyn.control import DiscreteLaw
-from hedgedyn.errors import InputError, SimulationError, SolverError, UnsupportedControllerError
+from hedgedyn.errors import (
+    BudgetError,
+    InputError,
+    SimulationError,
+    SolverError,
+    UnsupportedControllerError,
+)
+from hedgedyn.simulation.budget import SEGMENT_TIME, Interrupts, RunBudget, interruptible
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
@@ -283,11 +290,16 @@ def simulate_rk4(
     substeps: int | Literal["auto"] = "auto",
     jit: bool | Literal["auto"] = "auto",
     raise_on_failure: bool = True,
+    max_steps: int | None = None,
+    max_wall_time: float | None = None,
 ) -> SimulationResult:
-    """Simulate the sampled closed loop as one compiled CasADi call.
+    """Simulate the sampled closed loop as compiled CasADi calls.
 
     Same sampling, zero-order hold and result layout as the ``"sampled"`` engine (the last
-    sample's input is computed and logged, not applied).
+    sample's input is computed and logged, not applied). The loop runs in segments of
+    :data:`~hedgedyn.simulation.budget.SEGMENT_TIME` (1 s, 1000 samples at 1 ms), one call of
+    the compiled loop each, the augmented state carried over; between segments the budgets
+    and Ctrl-C are checked (:mod:`~hedgedyn.simulation.budget`).
 
     Parameters
     ----------
@@ -319,12 +331,23 @@ def simulate_rk4(
     raise_on_failure : bool
         Raise at the first sample that is non-finite or outside the plant's physical domain
         (default); otherwise return the samples up to it with ``success=False``.
+    max_steps : int, optional
+        RK4 steps of the whole run (``substeps`` per sample; default
+        :data:`~hedgedyn.simulation.budget.DEFAULT_STEPS_PER_SAMPLE` per sample). Known before
+        each segment: a segment that would exceed it is cut to the samples that fit, and the
+        run fails at the first sample that does not. ``integrator="idas"`` takes none (IDAS's
+        steps inside the compiled loop are not counted; ``IdasOptions.max_num_steps`` bounds
+        each sample).
+    max_wall_time : float, optional
+        Wall-clock seconds the loop may take (no limit by default), checked after every
+        segment.
 
     Returns
     -------
     SimulationResult
         ``stats`` holds ``engine`` (``"rk4"``), ``integrator``, ``substeps``, ``samples``,
-        ``jit`` and ``rhs_evals`` (RK4's right-hand-side evaluations).
+        ``jit``, ``rhs_evals`` (RK4's right-hand-side evaluations), ``rk4_steps`` and
+        ``segments`` (the calls of the compiled loop).
 
     Raises
     ------
@@ -332,8 +355,49 @@ def simulate_rk4(
         If the controller has no discrete law.
     hedgedyn.errors.SimulationError
         If a state becomes non-finite, or (:class:`~hedgedyn.errors.PhysicsError`) a pressure
-        or a cylinder leaves its physical range (first offending time, joint and value).
+        or a cylinder leaves its physical range (first offending time, joint and value);
+        :class:`~hedgedyn.errors.BudgetError` if a budget is used up (the time reached).
+    KeyboardInterrupt
+        On Ctrl-C, as itself (never as a simulation failure).
     """
+    with interruptible() as interrupts:
+        return _simulate_rk4(
+            plant,
+            controller,
+            reference,
+            interrupts,
+            t_final=t_final,
+            dt=dt,
+            x0=x0,
+            disturbance=disturbance,
+            measurement=measurement,
+            integrator=integrator,
+            substeps=substeps,
+            jit=jit,
+            raise_on_failure=raise_on_failure,
+            max_steps=max_steps,
+            max_wall_time=max_wall_time,
+        )
+
+
+def _simulate_rk4(
+    plant: Any,
+    controller: Any,
+    reference: Callable[..., Any],
+    interrupts: Interrupts,
+    *,
+    t_final: float,
+    dt: float,
+    x0: NDArray[np.float64] | None,
+    disturbance: Callable[[float], NDArray[np.float64]] | None,
+    measurement: Any,
+    integrator: Integrator,
+    substeps: int | Literal["auto"],
+    jit: bool | Literal["auto"],
+    raise_on_failure: bool,
+    max_steps: int | None,
+    max_wall_time: float | None,
+) -> SimulationResult:
     law = controller_law(controller)
     grid = prepare_run(plant, controller, reference, t_final=t_final, dt=dt, x0=x0)
     t, x0 = grid.t, grid.x0
@@ -360,34 +424,89 @@ def simulate_rk4(
                 f"{noise.T.shape}"
             )
 
+    if integrator == "idas" and max_steps is not None:
+        raise InputError(
+            "engine 'rk4' with integrator='idas' takes no max_steps (IDAS's steps inside the "
+            f"compiled loop are not counted), got max_steps={max_steps!r}; use integrator='rk4' "
+            "or engine='sampled', or bound IDAS per sample (IdasOptions.max_num_steps)"
+        )
+    budget = RunBudget.of(max_steps, max_wall_time, n_steps)
     if substeps == "auto":
         substeps = stable_substeps(plant, x0, dt) if integrator == "rk4" else 2
-    # K + 1 controller samples, K plant samples: run K + 1 steps and drop the last state.
-    loop = compiled_loop(
-        plant,
-        law,
-        n_steps + 1,
-        dt=dt,
-        integrator=integrator,
-        substeps=substeps,
-        jit=jit,
-        sensor=sensor,
-    )
+    per_sample = int(substeps) if integrator == "rk4" else 0
     nz = n if integrator == "idas" else 0
-    xa0 = np.concatenate([x0, np.zeros(nz), law.s0])
-    try:
-        xa_t, log_t = evaluate_dense(loop, xa0, t[None, :], grid.r.T, dist, noise, law.p)
-    except SolverError as exc:
-        raise SimulationError(str(exc), 0.0) from exc
-    xs = np.vstack([x0, xa_t[:n_steps, : plant.n_states]])
-    u_all = log_t[:, :n]
-    keep, success, message = slice(0, t.size), True, ""
-    fail = first_failure(plant, t, xs)
+    xa = np.concatenate([x0, np.zeros(nz), law.s0])
+    # K + 1 controller samples, K plant samples: run K + 1 steps and drop the last state.
+    total, segment = n_steps + 1, max(1, round(SEGMENT_TIME / dt))
+    xa_parts: list[NDArray[np.float64]] = []
+    log_parts: list[NDArray[np.float64]] = []
+    failure: SimulationError | None = None
+    k0, segments = 0, 0
+    budget.start()
+    while k0 < total:
+        m = min(segment, total - k0)
+        if per_sample:
+            # RK4 steps are known before the call: run the samples that fit in the budget
+            fits = (budget.max_steps - k0 * per_sample) // per_sample
+            m = min(m, fits + (1 if k0 + fits >= n_steps else 0))
+            if m <= 0:
+                failure = BudgetError(
+                    f"step budget used up: sample {k0} would take RK4 step "
+                    f"{(k0 + 1) * per_sample:,}, more than max_steps = {budget.max_steps:,}",
+                    float(t[max(k0 - 1, 0)]),
+                )
+                break
+        loop = compiled_loop(
+            plant,
+            law,
+            m,
+            dt=dt,
+            integrator=integrator,
+            substeps=substeps,
+            jit=jit,
+            sensor=sensor,
+        )
+        sl = slice(k0, k0 + m)
+        try:
+            xa_t, log_t = evaluate_dense(
+                loop, xa, t[None, sl], grid.r[sl].T, dist[:, sl], noise[:, sl], law.p
+            )
+        except SolverError as exc:
+            interrupts.check()
+            msg = str(exc).split(" failed: ", 1)[-1]
+            failure = SimulationError(
+                f"in the samples from t = {t[k0]:.6g} s to {t[k0 + m - 1]:.6g} s: {msg}",
+                float(t[max(k0 - 1, 0)]),
+            )
+            failure.__cause__ = exc
+            break
+        interrupts.check()
+        xa_parts.append(xa_t)
+        log_parts.append(log_t)
+        xa = xa_t[-1]
+        k0 += m
+        segments += 1
+        if k0 < total and (why := budget.exceeded(0)) is not None:
+            failure = BudgetError(why, float(t[k0 - 1]))
+            break
+    if not xa_parts:
+        assert failure is not None  # the loop ran at least once unless it failed
+        raise failure
+    xa_t, log_t = np.vstack(xa_parts), np.vstack(log_parts)
+    rows = min(k0, t.size)  # samples whose input was computed: t[0 .. rows - 1]
+    xs = np.vstack([x0, xa_t[: rows - 1, : plant.n_states]])
+    u_all = log_t[:rows, :n]
+    keep, success, message = slice(0, rows), failure is None, ""
+    fail = first_failure(plant, t[:rows], xs)
     if fail is not None:
         k, err = fail
         if raise_on_failure:
             raise err
         keep, success, message = kept_rows(xs, k), False, str(err)
+    elif failure is not None:
+        if raise_on_failure:
+            raise failure
+        message = str(failure)
     parts = unpack_states(plant, xs[keep], u_all[keep])
     return SimulationResult(
         t=t[keep],
@@ -407,6 +526,8 @@ def simulate_rk4(
             "jit": _resolve_jit(jit, integrator),
             # explicit-ODE right-hand sides evaluated (4 per RK4 step); IDAS counts its own
             "rhs_evals": 4 * int(substeps) * int(n_steps) if integrator == "rk4" else None,
+            "rk4_steps": per_sample * (keep.stop - 1) if integrator == "rk4" else None,
+            "segments": segments,
         },
         success=success,
         message=message,

@@ -22,7 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from hedgedyn.control import Controller
-from hedgedyn.errors import InputError, SimulationError
+from hedgedyn.errors import BudgetError, InputError, SimulationError
+from hedgedyn.simulation.budget import Interrupts, RunBudget, interruptible
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     prepare_run,
@@ -89,6 +90,8 @@ def simulate_sampled(
     raise_on_failure: bool = True,
     progress: bool = False,
     options: Any = None,
+    max_steps: int | None = None,
+    max_wall_time: float | None = None,
 ) -> SimulationResult:
     """Simulate the sampled closed loop from ``0`` to ``t_final``.
 
@@ -121,6 +124,12 @@ def simulate_sampled(
         Show a tqdm progress bar.
     options : IdasOptions, optional
         Tolerances of the plant's integrator (:class:`hedgedyn.plant.IdasOptions`).
+    max_steps : int, optional
+        Integrator steps of the whole run (the sampler's ``nsteps``, summed), checked after
+        every sample; default :data:`~hedgedyn.simulation.budget.DEFAULT_STEPS_PER_SAMPLE` per
+        sample.
+    max_wall_time : float, optional
+        Wall-clock seconds the loop may take (no limit by default), checked after every sample.
 
     Returns
     -------
@@ -132,13 +141,53 @@ def simulate_sampled(
         On inconsistent options, or a non-finite measurement.
     hedgedyn.errors.SimulationError
         If the integrator fails and ``raise_on_failure`` is true; it carries the time and the
-        solver's message.
+        solver's message (:class:`~hedgedyn.errors.BudgetError` for a budget used up). A
+        sample that left physics before the failure is reported instead: the first failure.
+    KeyboardInterrupt
+        On Ctrl-C, as itself (never as a simulation failure).
     """
+    with interruptible() as interrupts:
+        return _simulate_sampled(
+            plant,
+            controller,
+            reference,
+            interrupts,
+            t_final=t_final,
+            dt=dt,
+            x0=x0,
+            disturbance=disturbance,
+            measurement=measurement,
+            raise_on_failure=raise_on_failure,
+            progress=progress,
+            options=options,
+            max_steps=max_steps,
+            max_wall_time=max_wall_time,
+        )
+
+
+def _simulate_sampled(
+    plant: SampledPlant,
+    controller: Controller,
+    reference: Reference | Callable[..., Any],
+    interrupts: Interrupts,
+    *,
+    t_final: float,
+    dt: float,
+    x0: NDArray[np.float64] | None,
+    disturbance: Callable[[float], NDArray[np.float64]] | None,
+    measurement: Callable[[float, NDArray[np.float64]], NDArray[np.float64]] | None,
+    raise_on_failure: bool,
+    progress: bool,
+    options: Any,
+    max_steps: int | None,
+    max_wall_time: float | None,
+) -> SimulationResult:
     grid = prepare_run(plant, controller, reference, t_final=t_final, dt=dt, x0=x0)
     dt = float(dt)
     t, r, x = grid.t, grid.r, grid.x0
     n = int(plant.n_joints)
     n_steps = t.size - 1
+    budget = RunBudget.of(max_steps, max_wall_time, n_steps)
     dist = disturbance_samples(disturbance, t, n)
 
     sampler = plant.sampler(dt) if options is None else plant.sampler(dt, options=options)
@@ -152,7 +201,9 @@ def simulate_sampled(
     if progress:
         iterator = tqdm(iterator, desc=name, unit="sample")
 
-    success, message, last = True, "", n_steps
+    failure: SimulationError | None = None
+    last = n_steps
+    budget.start()
     for k in iterator:
         xs[k] = x
         tk = float(t[k])
@@ -171,17 +222,24 @@ def simulate_sampled(
             logs[key][k] = val
         if k == n_steps:
             continue  # the last input is computed and logged, not applied (the bar completes)
+        why = budget.exceeded(int(sampler.stats().get("nsteps", 0))) if k else None
+        if why is not None:
+            failure, last = BudgetError(why, tk), k
+            break
         try:
             x = sampler(tk, x, u, dist[k])
         except SimulationError as exc:
-            if raise_on_failure:
-                raise
-            success, message, last = False, str(exc), k
+            interrupts.check()
+            failure, last = exc, k
             break
 
+    # the first failure: a sample that left physics before the integrator's failure
     keep, bad = valid_prefix(plant, t, xs, last, raise_on_failure)
-    if bad is not None:
-        success, message = False, bad
+    success, message = bad is None and failure is None, bad or ""
+    if bad is None and failure is not None:
+        if raise_on_failure:
+            raise failure
+        message = str(failure)
     parts = unpack_states(plant, xs[keep], us[keep])
     signals = {key: val for key, val in parts.items() if key not in ("q", "qd")}
     return SimulationResult(

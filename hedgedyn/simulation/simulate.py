@@ -45,6 +45,8 @@ def simulate(
     measurement: Callable[[float, NDArray[np.float64]], ArrayLike] | None = None,
     engine: Literal["continuous", "sampled", "rk4"] = "continuous",
     raise_on_failure: bool = True,
+    max_steps: int | None = None,
+    max_wall_time: float | None = None,
     **options: Any,
 ) -> SimulationResult:
     """Simulate a controller on a plant from ``0`` to ``t_final``.
@@ -86,7 +88,21 @@ def simulate(
         Raise :class:`~hedgedyn.errors.SimulationError` when the run fails (default);
         otherwise return what was simulated with ``success=False`` and the message: the
         samples up to the first one that left physics (kept, so the violation shows) or up
-        to the last finite one (a result holds no NaN).
+        to the last finite one (a result holds no NaN). Its :meth:`~SimulationResult.metrics`
+        raise :class:`~hedgedyn.errors.IncompleteRunError` (``metrics(partial=True)`` gives
+        those of the samples kept, flagged ``complete=False``).
+    max_steps : int, optional
+        Step budget of the whole run, every engine: IDAS's internal steps (``"continuous"``,
+        ``"sampled"``) or RK4 steps (``"rk4"``, which refuses it with ``integrator="idas"``).
+        Default :data:`~hedgedyn.simulation.budget.DEFAULT_STEPS_PER_SAMPLE` (100) per sample,
+        a guard against a run that crawls rather than a limit.
+    max_wall_time : float, optional
+        Wall-clock budget of the integration (s; building and compiling the loop are not
+        counted), every engine; none by default (a run with one depends on the machine's
+        load). Both budgets are checked between segments of the run (1 s of simulated time
+        on ``"continuous"`` and ``"rk4"``, every sample on ``"sampled"``;
+        :mod:`~hedgedyn.simulation.budget`); a run that has used one up fails with
+        :class:`~hedgedyn.errors.BudgetError` naming the simulated time it reached.
     **options
         Engine options: ``progress``, ``options`` (IDAS tolerances, ``"sampled"``);
         ``integrator``, ``substeps``, ``jit`` (``"rk4"``); ``options``, ``jit``
@@ -103,7 +119,10 @@ def simulate(
     hedgedyn.errors.UnsupportedControllerError
         If the controller lacks the form the engine needs.
     hedgedyn.errors.SimulationError
-        If the run fails and ``raise_on_failure`` is true (time and solver's message).
+        If the run fails and ``raise_on_failure`` is true (time and solver's message;
+        :class:`~hedgedyn.errors.BudgetError` for a budget used up).
+    KeyboardInterrupt
+        On Ctrl-C (SIGINT), from every engine, as itself: never reported as a failed run.
     """
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
@@ -113,7 +132,14 @@ def simulate(
             f"unknown option(s) {sorted(unknown)} for engine {engine!r}; it takes "
             f"{sorted(_ENGINE_OPTIONS[engine]) or 'none'}"
         )
-    common: dict[str, Any] = {"t_final": t_final, "dt": dt, "x0": x0, "disturbance": disturbance}
+    common: dict[str, Any] = {
+        "t_final": t_final,
+        "dt": dt,
+        "x0": x0,
+        "disturbance": disturbance,
+        "max_steps": max_steps,
+        "max_wall_time": max_wall_time,
+    }
     if engine == "sampled":
         return simulate_sampled(
             plant,
@@ -148,7 +174,8 @@ def simulate(
             qd_ref=empty,
             u=empty,
             x=np.zeros((0, plant.n_states)),
-            stats={"engine": engine},
+            # the time it failed at (nothing kept: the run failed before its first output)
+            stats={"engine": engine, "t_reached": exc.time},
             success=False,
             message=str(exc),
             controller=str(getattr(controller, "name", type(controller).__name__)),
