@@ -185,3 +185,38 @@ def test_item15_plot_returns_a_figure_of_tracking_and_error_per_joint(tmp_path) 
         fig.savefig(path)
         assert path.read_bytes().startswith(magic), ext
     assert b"<svg" in (tmp_path / "run.svg").read_bytes()
+
+
+# ------------------------------------------------------------------ failed runs' metrics
+def test_a_failed_run_has_no_metrics_unless_partial_ones_are_asked_for() -> None:
+    # a run that stopped early: over its kept samples the error is the same offsets as above,
+    # which would read as the controller's tracking over the whole run
+    res = _result(success=False, message="simulation failed at t = 1 s: why", controller="X")
+    with raises(
+        hd.errors.IncompleteRunError, match=r"'X' did not finish \(5 samples kept.*why"
+    ) as info:
+        res.metrics()
+    assert info.value.time == 1.0  # the last kept sample
+    m = res.metrics(partial=True)
+    assert not m.complete and m.as_dict()["complete"] is False
+    np.testing.assert_allclose(m.mae, [0.1, 0.2], rtol=1e-12)
+    assert _result().metrics().complete and "complete" not in _result().metrics().as_dict()
+
+
+def test_an_empty_failed_result_names_the_time_it_failed_at() -> None:
+    empty = np.zeros((0, 2))
+    res = _result(
+        t=np.zeros(0),
+        q=empty,
+        qd=empty,
+        q_ref=empty,
+        qd_ref=empty,
+        u=empty,
+        x=np.zeros((0, 4)),
+        success=False,
+        message="simulation failed at t = 0 s: outside its stroke",
+        stats={"t_reached": 0.0},
+    )
+    for partial in (False, True):
+        with raises(hd.errors.IncompleteRunError, match="no sample kept.*outside its stroke"):
+            res.metrics(partial=partial)

@@ -15,7 +15,7 @@ from conftest import raises
 
 import hedgedyn as hd
 from hedgedyn.control import DiscreteLaw, LawController
-from hedgedyn.errors import SimulationError
+from hedgedyn.errors import IncompleteRunError, SimulationError
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES, simulate
 
 REF = hd.paper.reference("top")
@@ -126,6 +126,9 @@ def test_failure_raises_or_returns_the_message(arm, pid, engine) -> None:
     assert not res.success and "outside its cylinder" in res.message
     assert res.stats["engine"] == engine and res.controller == "PID"
     assert np.all(np.isfinite(res.q))
+    # no metrics that read as perfect tracking (the run failed at its first sample)
+    with raises(IncompleteRunError, match="did not finish.*outside its cylinder"):
+        res.metrics()
 
 
 def test_progress_bar_option(arm, pid, x0, capsys) -> None:

@@ -345,7 +345,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             raise_on_failure=False,
             engine=spec.engine,
         )
-        row["t_end"] = float(res.t[-1]) if res.t.size else 0.0
+        # a run that failed before its first output keeps no sample: the time it failed at
+        row["t_end"] = float(res.t[-1]) if res.t.size else float(res.stats.get("t_reached", 0))
         steps = res.stats.get("nsteps")
         row["idas_steps"] = None if steps is None else int(steps)
         if res.success:
