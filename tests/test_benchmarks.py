@@ -25,6 +25,7 @@ if str(BENCHMARKS) not in sys.path:
     sys.path.insert(0, str(BENCHMARKS))
 
 import harness as bench  # noqa: E402 (benchmarks/ is on sys.path from here)
+import matrix  # noqa: E402
 
 
 def test_scipy_baseline_matches_the_idas_loop(arm, tuned) -> None:
@@ -169,7 +170,7 @@ def test_failed_check_raises() -> None:
         bench.require(False, "result differs")
 
 
-@pytest.mark.parametrize("script", ["perf.py", "fuzzy_bench.py", "anfis_bench.py"])
+@pytest.mark.parametrize("script", ["perf.py", "fuzzy_bench.py", "anfis_bench.py", "matrix.py"])
 def test_scripts_run_from_any_folder(script, tmp_path) -> None:
     # run as the docs say, from another working directory: each finds its sibling harness
     proc = subprocess.run(
@@ -181,3 +182,31 @@ def test_scripts_run_from_any_folder(script, tmp_path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("usage:")
+
+
+@pytest.mark.timeout(120)
+def test_matrix_prints_every_cell_of_the_test_matrix(tmp_path, capsys) -> None:
+    out = tmp_path / "m.json"
+    argv = ["--t-final", "0.02", "--engines", "rk4", "--controllers", "PID,FF+PID"]
+    assert matrix.main([*argv, "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    # three plant models; FF+PID refused on the two-chamber model, the rest succeed
+    assert [(r["cylinder"], r["valve"], r["controller"]) for r in rows] == [
+        ("load-pressure", "linear", "PID"),
+        ("load-pressure", "linear", "FF+PID"),
+        ("load-pressure", "orifice", "PID"),
+        ("load-pressure", "orifice", "FF+PID"),
+        ("two-chamber", "orifice", "PID"),
+        ("two-chamber", "orifice", "FF+PID"),
+    ]
+    assert [r["result"] for r in rows] == ["success"] * 5 + ["refused"]
+    assert "load-pressure model" in rows[-1]["message"]
+    for r in rows[:5]:
+        assert len(r["mae"]) == 4 and r["steps"] == 2 * 20  # 2 RK4 steps per 1 ms sample
+    text = capsys.readouterr().out
+    assert text.startswith(matrix.HEADER) and text.count("\nrk4 ") == 6
+
+
+def test_matrix_refuses_an_unknown_engine() -> None:
+    with pytest.raises(SystemExit):
+        matrix.main(["--engines", "euler"])
