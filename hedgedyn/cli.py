@@ -430,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=ENGINES,
         default=DEFAULT_ENGINE,
-        help="simulation engine (hedgedyn.simulate): continuous (one IDAS call), sampled "
+        help="simulation engine (hedgedyn.simulate): continuous (IDAS, one call per 1 s segment), sampled "
         "(IDAS between samples), rk4 (the compiled loop)",
     )
     p.add_argument(

@@ -19,11 +19,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hedgedyn as hd
+from hedgedyn.simulation import continuous
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 if str(BENCHMARKS) not in sys.path:
     sys.path.insert(0, str(BENCHMARKS))
 
+import continuous_segments  # noqa: E402
 import harness as bench  # noqa: E402 (benchmarks/ is on sys.path from here)
 import matrix  # noqa: E402
 
@@ -170,7 +172,10 @@ def test_failed_check_raises() -> None:
         bench.require(False, "result differs")
 
 
-@pytest.mark.parametrize("script", ["perf.py", "fuzzy_bench.py", "anfis_bench.py", "matrix.py"])
+@pytest.mark.parametrize(
+    "script",
+    ["perf.py", "fuzzy_bench.py", "anfis_bench.py", "matrix.py", "continuous_segments.py"],
+)
 def test_scripts_run_from_any_folder(script, tmp_path) -> None:
     # run as the docs say, from another working directory: each finds its sibling harness
     proc = subprocess.run(
@@ -210,3 +215,17 @@ def test_matrix_prints_every_cell_of_the_test_matrix(tmp_path, capsys) -> None:
 def test_matrix_refuses_an_unknown_engine() -> None:
     with pytest.raises(SystemExit):
         matrix.main(["--engines", "euler"])
+
+
+def test_continuous_segments_reports_both_variants(capsys) -> None:
+    before = continuous.SEGMENT_TIME
+    assert continuous_segments.main(["--repeats", "1", "--cases", "top", "--t-final", "2"]) == 0
+    assert before == continuous.SEGMENT_TIME  # restored
+    lines = capsys.readouterr().out.splitlines()[1:]
+    assert [line.split()[1] for line in lines] == list(hd.paper.CONTROLLERS)
+    for line in lines:
+        seg_steps, one_steps = map(int, line.split()[2:4])
+        assert seg_steps > 0 and one_steps > 0  # a restart need not cost steps on 2 s
+        # the two variants differ by the integration error: 1.2e-3 relative each at most
+        # against rtol 1e-10 (hedgedyn.simulation.continuous.DEFAULT_OPTIONS)
+        assert float(line.split()[-1]) < 2.4e-3

@@ -24,7 +24,7 @@ It provides its law in one or more *forms*; each engine of :func:`hedgedyn.simul
 ``continuous_law() -> ContinuousLaw``
     The controller's continuous-time law ``(x, t, r, y, p) -> (u, x_dot, log)``, whose
     states (integrators, filters) join the plant's DAE in the ``"continuous"`` engine: one
-    IDAS call over the whole run. Optional. It is the law a Simulink model with continuous
+    IDAS call per 1 s segment of the run. Optional. It is the law a Simulink model with continuous
     blocks simulates; the sampled forms are its 1 kHz discrete implementation.
 
 An engine asked to run a controller without the form it needs raises

@@ -1,9 +1,11 @@
-r"""The ``"continuous"`` engine: the whole closed loop in the DAE, one IDAS call over the run.
+r"""The ``"continuous"`` engine: the whole closed loop in the DAE, one IDAS call per 1 s segment.
 
 The controller's continuous-time law (:class:`~hedgedyn.control.ContinuousLaw`) and the
 reference (as a CasADi expression of the DAE's time) enter the plant's DAE, its states
-(integrators, filters) are added to the plant's, and IDAS integrates the whole run in one call
-with outputs on the ``dt`` grid:
+(integrators, filters) are added to the plant's, and IDAS integrates the run with outputs on
+the ``dt`` grid, in segments of :data:`~hedgedyn.simulation.budget.SEGMENT_TIME` (1 s) of
+simulated time, one call each, the states and the algebraic accelerations carried over (between
+them the run's budgets and Ctrl-C are checked: :mod:`~hedgedyn.simulation.budget`):
 
 .. math::
 
@@ -14,7 +16,9 @@ with outputs on the ``dt`` grid:
 This is what the seed paper's Simulink model with continuous PID blocks computes (section 5),
 and what the design card asks for: the controller comparison integrated by IDAS. IDAS no
 longer restarts at every 1 ms sample (the input is a continuous function of the state), so a
-10 s run takes thousands of steps instead of the sampled loop's ~135,000.
+10 s run takes thousands of steps instead of the sampled loop's ~135,000 (the restarts at the
+nine segment boundaries of a 10 s run add 5-22 % to them: ``docs/theory/performance.rst``,
+"Budgets").
 
 The reference must provide ``reference.casadi(t, order=2)`` (as
 :class:`~hedgedyn.kinematics.QuinticTrajectory` does); any other reference is sampled on the

@@ -20,7 +20,7 @@ __all__ = ["DEFAULT_ENGINE", "ENGINES", "simulate"]
 #: ``hedgedyn sweep --engine``.
 ENGINES: tuple[str, ...] = ("continuous", "sampled", "rk4")
 #: The engine :func:`simulate` and ``hedgedyn table1`` use unless told otherwise: the whole
-#: closed loop in one IDAS call, the controller's continuous-time law in the DAE (the paper's
+#: closed loop in IDAS (one call per 1 s segment), the controller's continuous-time law in the DAE (the paper's
 #: Simulink model with continuous PID blocks, and the design card's "integrated by IDAS").
 #: Why it, and how far the engines' Table 1 numbers differ: docs/theory/performance.rst.
 DEFAULT_ENGINE: str = "continuous"
@@ -79,7 +79,7 @@ def simulate(
         result's ``q`` is the true angle.
     engine : {"continuous", "sampled", "rk4"}
         ``"continuous"`` (default): the controller's continuous-time law and the reference
-        in the plant's DAE, one IDAS call over the run (:mod:`~hedgedyn.simulation.continuous`);
+        in the plant's DAE, one IDAS call per 1 s segment (:mod:`~hedgedyn.simulation.continuous`);
         ``"sampled"``: the exact 1 kHz zero-order-hold loop in Python, IDAS between samples
         (:mod:`~hedgedyn.simulation.sampled`; any controller, any sensor model);
         ``"rk4"``: that sampled loop compiled into one CasADi call with RK4 steps
