@@ -430,8 +430,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=ENGINES,
         default=DEFAULT_ENGINE,
-        help="simulation engine (hedgedyn.simulate): continuous (IDAS, one call per 1 s segment), sampled "
-        "(IDAS between samples), rk4 (the compiled loop)",
+        help="simulation engine (hedgedyn.simulate): continuous (IDAS, one call per 1 s "
+        "segment), sampled (IDAS between samples), rk4 (the compiled loop)",
     )
     p.add_argument(
         "--anfis-source",

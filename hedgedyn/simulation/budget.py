@@ -5,7 +5,7 @@ Every run of :func:`hedgedyn.simulate` has
 - a **step budget**, ``max_steps``: the integrator steps of the whole run (IDAS's internal
   steps on the ``"continuous"`` and ``"sampled"`` engines, RK4 steps on ``"rk4"``). By default
   :data:`DEFAULT_STEPS_PER_SAMPLE` per sample of the run, a guard against a run that crawls
-  (the Table 1 runs take 0.3-0.5 steps per sample on ``"continuous"``, about 13 on
+  (the 10 s Table 1 runs take 0.7-1.3 steps per sample on ``"continuous"``, 15-19 on
   ``"sampled"``, 2 on ``"rk4"``), not a limit a healthy run meets;
 - an optional **wall-clock budget**, ``max_wall_time`` (s): the time the integration may take,
   counted from its first step (building and compiling the loop, done once per plant
@@ -51,8 +51,8 @@ __all__ = [
 ]
 
 #: Default step budget per sample of a run (all engines): ``max_steps = 100 * K`` for ``K``
-#: samples, 1,000,000 integrator steps for a 10 s run at 1 ms -- about 8x what the sampled
-#: engine takes for it (IDAS restarts at every sample), 250x what the continuous engine takes.
+#: samples, 1,000,000 integrator steps for a 10 s run at 1 ms -- 5-7x what the sampled engine
+#: takes for a Table 1 run (IDAS restarts at every sample), 75-150x the continuous engine's.
 DEFAULT_STEPS_PER_SAMPLE: int = 100
 
 #: Simulated time (s) of one segment of the ``"continuous"`` and ``"rk4"`` engines, between

@@ -20,8 +20,9 @@ __all__ = ["DEFAULT_ENGINE", "ENGINES", "simulate"]
 #: ``hedgedyn sweep --engine``.
 ENGINES: tuple[str, ...] = ("continuous", "sampled", "rk4")
 #: The engine :func:`simulate` and ``hedgedyn table1`` use unless told otherwise: the whole
-#: closed loop in IDAS (one call per 1 s segment), the controller's continuous-time law in the DAE (the paper's
-#: Simulink model with continuous PID blocks, and the design card's "integrated by IDAS").
+#: closed loop in IDAS (one call per 1 s segment), the controller's continuous-time law in the
+#: DAE (the paper's Simulink model with continuous PID blocks, and the design card's
+#: "integrated by IDAS").
 #: Why it, and how far the engines' Table 1 numbers differ: docs/theory/performance.rst.
 DEFAULT_ENGINE: str = "continuous"
 
