@@ -225,8 +225,8 @@ def simulate_continuous(
     raise_on_failure : bool
         Raise on failure (default); otherwise return the samples up to it, ``success=False``.
     max_steps : int, optional
-        IDAS steps of the whole run (default: :data:`~hedgedyn.simulation.budget.
-        DEFAULT_STEPS_PER_SAMPLE` per sample), checked after every segment.
+        IDAS steps of the whole run, checked after every segment (default:
+        :data:`~hedgedyn.simulation.budget.DEFAULT_STEPS_PER_SAMPLE` per sample).
     max_wall_time : float, optional
         Wall-clock seconds the integration may take (no limit by default), checked after
         every segment.
