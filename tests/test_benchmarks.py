@@ -19,12 +19,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hedgedyn as hd
+from hedgedyn.simulation import continuous
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 if str(BENCHMARKS) not in sys.path:
     sys.path.insert(0, str(BENCHMARKS))
 
+import continuous_segments  # noqa: E402
 import harness as bench  # noqa: E402 (benchmarks/ is on sys.path from here)
+import matrix  # noqa: E402
 
 
 def test_scipy_baseline_matches_the_idas_loop(arm, tuned) -> None:
@@ -169,7 +172,10 @@ def test_failed_check_raises() -> None:
         bench.require(False, "result differs")
 
 
-@pytest.mark.parametrize("script", ["perf.py", "fuzzy_bench.py", "anfis_bench.py"])
+@pytest.mark.parametrize(
+    "script",
+    ["perf.py", "fuzzy_bench.py", "anfis_bench.py", "matrix.py", "continuous_segments.py"],
+)
 def test_scripts_run_from_any_folder(script, tmp_path) -> None:
     # run as the docs say, from another working directory: each finds its sibling harness
     proc = subprocess.run(
@@ -197,3 +203,45 @@ def test_parametric_benchmark_runs_and_checks_its_runs() -> None:
         if name in arm.params.ranges:
             lo, hi = arm.params.ranges[name]
             assert lo <= value <= hi or name.endswith("coulomb")
+
+
+@pytest.mark.timeout(120)
+def test_matrix_prints_every_cell_of_the_test_matrix(tmp_path, capsys) -> None:
+    out = tmp_path / "m.json"
+    argv = ["--t-final", "0.02", "--engines", "rk4", "--controllers", "PID,FF+PID"]
+    assert matrix.main([*argv, "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    # three plant models; FF+PID refused on the two-chamber model, the rest succeed
+    assert [(r["cylinder"], r["valve"], r["controller"]) for r in rows] == [
+        ("load-pressure", "linear", "PID"),
+        ("load-pressure", "linear", "FF+PID"),
+        ("load-pressure", "orifice", "PID"),
+        ("load-pressure", "orifice", "FF+PID"),
+        ("two-chamber", "orifice", "PID"),
+        ("two-chamber", "orifice", "FF+PID"),
+    ]
+    assert [r["result"] for r in rows] == ["success"] * 5 + ["refused"]
+    assert "load-pressure model" in rows[-1]["message"]
+    for r in rows[:5]:
+        assert len(r["mae"]) == 4 and r["steps"] == 2 * 20  # 2 RK4 steps per 1 ms sample
+    text = capsys.readouterr().out
+    assert text.startswith(matrix.HEADER) and text.count("\nrk4 ") == 6
+
+
+def test_matrix_refuses_an_unknown_engine() -> None:
+    with pytest.raises(SystemExit):
+        matrix.main(["--engines", "euler"])
+
+
+def test_continuous_segments_reports_both_variants(capsys) -> None:
+    before = continuous.SEGMENT_TIME
+    assert continuous_segments.main(["--repeats", "1", "--cases", "top", "--t-final", "2"]) == 0
+    assert before == continuous.SEGMENT_TIME  # restored
+    lines = capsys.readouterr().out.splitlines()[1:]
+    assert [line.split()[1] for line in lines] == list(hd.paper.CONTROLLERS)
+    for line in lines:
+        seg_steps, one_steps = map(int, line.split()[2:4])
+        assert seg_steps > 0 and one_steps > 0  # a restart need not cost steps on 2 s
+        # the two variants differ by the integration error: 1.2e-3 relative each at most
+        # against rtol 1e-10 (hedgedyn.simulation.continuous.DEFAULT_OPTIONS)
+        assert float(line.split()[-1]) < 2.4e-3
