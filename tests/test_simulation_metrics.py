@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from conftest import raises
 
+from hedgedyn.errors import InputError
 from hedgedyn.simulation import metrics
+from hedgedyn.simulation.metrics import MetricError, metric_error, tracking_metrics
 
 
 def _sine_case(n: int = 100_000, amplitude: float = 0.3):
@@ -94,3 +96,28 @@ def test_bad_band_and_time_raise() -> None:
     # A NaN time compares False with <= 0, so it needs its own check (it gave a NaN time).
     with raises(ValueError, match="finite"):
         metrics.tracking_time([0.0, np.nan, 2.0], [0.5, 0.0, 0.0], [0, 0, 0], 0.1)
+
+
+# ---------------------------------------------------------------------------- issue 20, item 5
+def test_metric_error_by_hand() -> None:
+    t = np.linspace(0.0, 1.0, 5)
+    r = np.zeros((5, 2))
+    a = tracking_metrics(t, np.full((5, 2), [1e-3, 2e-6]), r)
+    b = tracking_metrics(t, np.full((5, 2), [1.001e-3, 1e-6]), r)
+    e = metric_error(a, b, method="by hand")
+    # |MAE_a - MAE_b| written out: 1e-6 and 1e-6
+    np.testing.assert_allclose(e.mae, [1e-6, 1e-6])
+    np.testing.assert_allclose(e.relative(a, "mae"), [1e-3, 0.5])
+    assert e.resolved(a).tolist() == [True, False]
+    # Richardson, ratio 2, order 4: the difference times 16/15
+    r4 = metric_error(a, b, method="rk4", richardson=(2.0, 4))
+    np.testing.assert_allclose(r4.mae, np.array([1e-6, 1e-6]) * 16 / 15)
+    assert isinstance(e, MetricError) and e.as_dict()["method"] == "by hand"
+    zero = metric_error(a, a, method="same")
+    assert zero.relative(a, "overshoot").tolist() == [0.0, 0.0]  # 0/0 counts as resolved
+    with raises(InputError, match="rtol must be in \\(0, 1\\), got 1.5"):
+        e.resolved(a, rtol=1.5)
+    with raises(InputError, match="name must be one of"):
+        e.relative(a, "tracking_time")
+    with raises(InputError, match="richardson must be"):
+        metric_error(a, b, method="x", richardson=(1.0, 4))

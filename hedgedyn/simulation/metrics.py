@@ -21,9 +21,12 @@ from hedgedyn._checks import float_array
 from hedgedyn.errors import InputError
 
 __all__ = [
+    "ERROR_METRICS",
+    "MetricError",
     "TrackingMetrics",
     "mae",
     "max_abs_error",
+    "metric_error",
     "overshoot",
     "rmse",
     "tracking_metrics",
@@ -201,3 +204,147 @@ def tracking_metrics(
         tracking_time=np.atleast_1d(tracking_time(t, q2, r2, band)),
         band=float(band),
     )
+
+
+#: The metrics whose numerical error :class:`MetricError` estimates (the tracking time is a
+#: first crossing of a band, not a smooth function of the trajectory: it has none).
+ERROR_METRICS: tuple[str, ...] = ("mae", "rmse", "max_error", "overshoot")
+
+
+@dataclass(frozen=True, slots=True)
+class MetricError:
+    """Estimated numerical (integration) error of a run's metrics, per metric and joint.
+
+    Made by :func:`metric_error` from the run and a *check run*: the same loop integrated
+    more accurately (:mod:`hedgedyn.simulation.accuracy`). Each field is an absolute error
+    estimate in the metric's unit (rad), shape (n_joints,).
+    """
+
+    mae: NDArray[np.float64]
+    """Estimated error of the MAE per joint (rad)."""
+    rmse: NDArray[np.float64]
+    """Estimated error of the RMSE per joint (rad)."""
+    max_error: NDArray[np.float64]
+    """Estimated error of the largest absolute error per joint (rad)."""
+    overshoot: NDArray[np.float64]
+    """Estimated error of the overshoot per joint (rad)."""
+    check: TrackingMetrics
+    """The check run's metrics."""
+    method: str
+    """How the estimate was made, e.g. ``"IDAS tolerances / 100"`` or
+    ``"Richardson, RK4 substeps 2 -> 4 (order 4)"``."""
+    setting: str = ""
+    """The tolerances (or steps) of the run whose error this is, e.g. ``"reltol 1e-06"``."""
+
+    def relative(self, metrics: TrackingMetrics, name: str = "mae") -> NDArray[np.float64]:
+        """The error of metric ``name`` relative to its value, per joint.
+
+        A zero value with a zero error gives 0; a zero value with a nonzero error, ``inf``.
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            If ``name`` is not one of :data:`ERROR_METRICS`.
+        """
+        if name not in ERROR_METRICS:
+            raise InputError(f"name must be one of {ERROR_METRICS}, got {name!r}")
+        err = np.asarray(getattr(self, name), dtype=float)
+        value = np.abs(np.asarray(getattr(metrics, name), dtype=float))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(err == 0, 0.0, err / value)
+        return np.where(np.isnan(rel), np.inf, rel)
+
+    def resolved(
+        self,
+        metrics: TrackingMetrics,
+        *,
+        rtol: float = 0.01,
+        names: tuple[str, ...] = ("mae", "rmse"),
+    ) -> NDArray[np.bool_]:
+        """Per joint: whether every metric of ``names`` has an error below ``rtol`` of it.
+
+        Parameters
+        ----------
+        metrics : TrackingMetrics
+            The metrics of the run this error belongs to.
+        rtol : float
+            Largest relative error that counts as resolved, in (0, 1); 1 % by default.
+        names : tuple of str
+            Metrics to check, from :data:`ERROR_METRICS` (Table 1's MAE and RMSE by default).
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            If ``rtol`` is not in (0, 1) or a name is unknown.
+        """
+        if not (np.isfinite(rtol) and 0 < rtol < 1):
+            raise InputError(f"rtol must be in (0, 1), got {rtol!r}")
+        ok = np.ones(np.shape(self.mae), dtype=bool)
+        for name in names:
+            ok &= self.relative(metrics, name) < rtol
+        return ok
+
+    def as_dict(self) -> dict[str, list[float] | str]:
+        """The estimates as plain lists (JSON-friendly), with the method and setting."""
+        out: dict[str, list[float] | str] = {
+            name: [float(x) for x in getattr(self, name)] for name in ERROR_METRICS
+        }
+        out["method"] = self.method
+        out["setting"] = self.setting
+        return out
+
+
+def metric_error(
+    metrics: TrackingMetrics,
+    check: TrackingMetrics,
+    *,
+    method: str,
+    setting: str = "",
+    richardson: tuple[float, int] | None = None,
+) -> MetricError:
+    r"""The error estimate of ``metrics`` from those of a more accurate ``check`` run.
+
+    Without ``richardson`` the check run is taken as exact: the error of each metric is
+    :math:`|m - m_c|` (a run with every tolerance 100x tighter has an error about 100x
+    smaller, so this overstates the error by about 1 %). With ``richardson = (r, p)`` the
+    check run took ``r`` times more steps of a method of order ``p``; the error of the
+    coarse run is then :math:`|m - m_c|\, r^p / (r^p - 1)` (Richardson extrapolation,
+    exact in the asymptotic range).
+
+    Parameters
+    ----------
+    metrics, check : TrackingMetrics
+        The metrics of the run and of its check run (same joints).
+    method, setting : str
+        Recorded in the result (:class:`MetricError`).
+    richardson : (float, int), optional
+        Step ratio ``r > 1`` and order ``p >= 1``.
+
+    Returns
+    -------
+    MetricError
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On metrics of different shapes, or a bad ``richardson``.
+    """
+    if np.shape(metrics.mae) != np.shape(check.mae):
+        raise InputError(
+            f"the run has {np.size(metrics.mae)} joints, its check run {np.size(check.mae)}"
+        )
+    scale = 1.0
+    if richardson is not None:
+        r, p = richardson
+        if not (np.isfinite(r) and r > 1 and int(p) == p and p >= 1):
+            raise InputError(f"richardson must be (ratio > 1, order >= 1), got {richardson!r}")
+        scale = r**p / (r**p - 1)
+    err = {
+        name: scale
+        * np.abs(
+            np.asarray(getattr(metrics, name), dtype=float)
+            - np.asarray(getattr(check, name), dtype=float)
+        )
+        for name in ERROR_METRICS
+    }
+    return MetricError(**err, check=check, method=method, setting=setting)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn.errors import InputError
-from hedgedyn.simulation.metrics import TrackingMetrics, tracking_metrics
+from hedgedyn.simulation.metrics import MetricError, TrackingMetrics, tracking_metrics
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -85,6 +85,10 @@ class SimulationResult:
     """Empty on success, else why the run stopped (time and solver's message)."""
     controller: str = ""
     """Name of the controller (empty for an open-loop run)."""
+    metric_error: MetricError | None = None
+    """Estimated numerical error of :meth:`metrics`, when the run was asked for it
+    (``hd.simulate(..., error_estimate=True)``, :mod:`hedgedyn.simulation.accuracy`);
+    None otherwise."""
 
     @property
     def n_joints(self) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any, Literal
 
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn.errors import InputError, SimulationError
+from hedgedyn.simulation.accuracy import estimate_error
 from hedgedyn.simulation.continuous import simulate_continuous
 from hedgedyn.simulation.result import Reference, SimulationResult
 from hedgedyn.simulation.rk4 import simulate_rk4
@@ -45,6 +47,7 @@ def simulate(
     measurement: Callable[[float, NDArray[np.float64]], ArrayLike] | None = None,
     engine: Literal["continuous", "sampled", "rk4"] = "continuous",
     raise_on_failure: bool = True,
+    error_estimate: bool = False,
     **options: Any,
 ) -> SimulationResult:
     """Simulate a controller on a plant from ``0`` to ``t_final``.
@@ -87,6 +90,11 @@ def simulate(
         otherwise return what was simulated with ``success=False`` and the message: the
         samples up to the first one that left physics (kept, so the violation shows) or up
         to the last finite one (a result holds no NaN).
+    error_estimate : bool
+        Also run the same loop more accurately (every IDAS tolerance 100x tighter;
+        ``"rk4"``: twice the substeps, Richardson's estimate) and set the result's
+        ``metric_error`` to the estimated numerical error of each metric
+        (:mod:`~hedgedyn.simulation.accuracy`). Costs the check run.
     **options
         Engine options: ``progress``, ``options`` (IDAS tolerances, ``"sampled"``);
         ``integrator``, ``substeps``, ``jit`` (``"rk4"``); ``options``, ``jit``
@@ -113,6 +121,23 @@ def simulate(
             f"unknown option(s) {sorted(unknown)} for engine {engine!r}; it takes "
             f"{sorted(_ENGINE_OPTIONS[engine]) or 'none'}"
         )
+    if error_estimate not in (True, False):
+        raise InputError(f"error_estimate must be True or False, got {error_estimate!r}")
+    if error_estimate:
+        run = functools.partial(
+            simulate,
+            plant,
+            controller,
+            reference,
+            t_final=t_final,
+            dt=dt,
+            x0=x0,
+            disturbance=disturbance,
+            measurement=measurement,
+            engine=engine,
+            raise_on_failure=raise_on_failure,
+        )
+        return estimate_error(run, engine=engine, options=options)
     common: dict[str, Any] = {"t_final": t_final, "dt": dt, "x0": x0, "disturbance": disturbance}
     if engine == "sampled":
         return simulate_sampled(
