@@ -46,6 +46,7 @@ from hedgedyn.paper.table1 import (
     write_timeseries,
 )
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES
+from hedgedyn.simulation.accuracy import RTOL
 from hedgedyn.studies import robustness, sensitivity
 from hedgedyn.studies.perturbations import FAMILIES, Scenario, perturbed_arm
 from hedgedyn.studies.sweep import (
@@ -117,6 +118,7 @@ def _table1(args: argparse.Namespace) -> int:
             anfis_source=args.anfis_source,
             anfis_data_dir=data_dir,
             engine=args.engine,
+            accuracy=None if args.no_error_check else RTOL,
         )
     print(format_table(result))
     if args.json == "-":
@@ -167,7 +169,11 @@ def _table1_extended(args: argparse.Namespace) -> int:
         if not args.no_progress:
             print(f"  ran {' / '.join(map(str, what[:-1]))} in {what[-1]:.1f} s", flush=True)
 
-    common = {"anfis_source": args.anfis_source, "anfis_data_dir": args.anfis_dir}
+    common = {
+        "anfis_source": args.anfis_source,
+        "anfis_data_dir": args.anfis_dir,
+        "accuracy": None if args.no_error_check else RTOL,
+    }
     table = run_extended(
         args.case, names, engine=args.engine, t_final=args.t_final, on_run=report, **common
     )
@@ -463,6 +469,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="table",
         help="with --extended: the NMPC in the extended Table 1 only (one to two minutes), "
         "in the model-error table too (10-20 minutes more), or not at all",
+    )
+    p.add_argument(
+        "--no-error-check",
+        action="store_true",
+        help="print the runs at the engine's default tolerances without estimating their "
+        "integration error (by default every run is checked by the same run with every "
+        "tolerance 100x tighter, and tightened where an MAE or RMSE would carry more than 1 "
+        "%% of error)",
     )
     p.set_defaults(func=_table1)
 

@@ -146,3 +146,32 @@ def test_cli_extended_prints_both_tables(capsys) -> None:
     assert set(data) == {"table1_extended", "model_error"}
     assert "NMPC" not in data["table1_extended"]
     assert main(["table1", "--extended", "--initial", "zero"]) == 2
+
+
+# ---------------------------------------------------------------------------- issue 20, item 5
+def test_issue20_ffpid_below_a_hundredth_of_the_pid_on_the_default_engine_with_error_bars(
+    arm,
+) -> None:
+    # Done-when of issue 20: on the default engine, FF+PID's MAE <= 1/100 of the PID's on
+    # every joint, top and side, with the reported error bars (a bound where the number is
+    # the integrator's: its exact tracking error is zero, tests/test_simulation_accuracy.py).
+    for case in ("top", "side"):
+        table = run_extended(case, ["PID", "FF+PID"], plant=arm, engine="continuous")
+        pid, ff = table.runs["PID"], table.runs["FF+PID"]
+        assert pid.metric_error.resolved(pid.metrics()).all()  # the PID's numbers are its own
+        ff_bound = ff.metrics().mae + ff.metric_error.mae
+        assert np.all(ff_bound <= pid.metrics().mae / 100), (case, ff_bound)
+        text = format_extended(table)
+        assert "±" in text and "<=" in text and "bounds only" in text
+        data = extended_to_json(table)
+        assert data["PID"]["resolved"] == [True] * 4
+        assert len(data["FF+PID"]["integration_error"]["mae"]) == 4
+        json.dumps(data, allow_nan=False)
+
+
+def test_issue20_unchecked_tables_say_so(arm) -> None:
+    table = run_extended("top", ["PID"], plant=arm, engine="rk4", t_final=0.2, accuracy=None)
+    assert table.runs["PID"].metric_error is None
+    assert "not estimated" in format_extended(table)
+    with raises(InputError, match="rtol must be in"):
+        run_extended("top", ["PID"], plant=arm, engine="rk4", t_final=0.2, accuracy=5.0)

@@ -17,7 +17,7 @@ import pytest
 from conftest import closed_loop_by_hand, fuzzy_increments, raises
 
 import hedgedyn as hd
-from hedgedyn.errors import RunLengthError
+from hedgedyn.errors import InputError, RunLengthError
 from hedgedyn.paper import data as paper
 from hedgedyn.paper.table1 import (
     format_table,
@@ -217,3 +217,24 @@ def test_item15_timeseries_is_every_runs_to_pandas_with_a_controller(
     failed = run_table1("top", plant=arm, initial="zero", t_final=0.01, controllers=("PID",))
     with raises(ValueError, match="no time series"):
         timeseries(failed)
+
+
+# ---------------------------------------------------------------------------- issue 20, item 5
+def test_issue20_table1_carries_the_integration_error(arm) -> None:
+    result = run_table1("top", ["PID"], plant=arm, t_final=1.0)
+    res = result.runs["PID"]
+    # the check run is the same loop with every tolerance 100x tighter (reltol 1e-8)
+    assert "IDAS tolerances / 100" in res.metric_error.method
+    assert res.metric_error.resolved(res.metrics()).all()
+    text = format_table(result)
+    assert "check passed" in text and "reltol 1e-06" in text
+    data = to_json(result)
+    assert data["PID"]["resolved"] == [True] * 4
+    assert data["PID"]["integration_error"]["mae"] == res.metric_error.mae.tolist()
+    assert data["parameters"]["accuracy"] == 0.01
+    plain = run_table1("top", ["PID"], plant=arm, t_final=1.0, accuracy=None)
+    # unchecked: the same run at the defaults (the checked table's numbers are that run's)
+    np.testing.assert_array_equal(plain.runs["PID"].metrics().mae, res.metrics().mae)
+    assert to_json(plain)["PID"]["integration_error"] is None
+    with raises(InputError, match="accuracy must be in \\(0, 1\\) or None, got 0"):
+        run_table1("top", ["PID"], plant=arm, t_final=1.0, accuracy=0)

@@ -23,6 +23,7 @@ What a user can do by hand::
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -41,8 +42,11 @@ from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import base_gains, check_case, initial_state, reference
 from hedgedyn.paper.controllers import controller
 from hedgedyn.paper.data import CONTROLLERS, DT, T_FINAL
+from hedgedyn.paper.table1 import accuracy_lines, accuracy_to_json
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import ENGINES, SimulationResult, simulate
+from hedgedyn.simulation.accuracy import RTOL, format_metric, resolve
+from hedgedyn.simulation.metrics import MetricError
 from hedgedyn.simulation.signals import SensorModel, StepDisturbance
 
 __all__ = [
@@ -167,6 +171,7 @@ def run_extended(
     anfis_data_dir: Any = None,
     mpc_settings: MPCSettings | None = None,
     on_run: Callable[[str, float], None] | None = None,
+    accuracy: float | None = RTOL,
 ) -> ExtendedTable:
     """Run the extended Table 1 on the nominal arm.
 
@@ -185,6 +190,11 @@ def run_extended(
         Simulated time (s).
     on_run : callable, optional
         Called as ``on_run(name, seconds)`` after each run (progress reports).
+    accuracy : float or None
+        Target relative integration error of every MAE and RMSE (1 % by default), as for
+        :func:`hedgedyn.paper.run_table1`: each run is checked and tightened by
+        :func:`hedgedyn.simulation.accuracy.resolve` (the reported wall time includes the
+        check runs); None: unchecked.
     """
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
@@ -211,8 +221,11 @@ def run_extended(
         )
         eng = engines[name] = _engine_for(name, engine)
         start = time.perf_counter()
+        run = functools.partial(
+            simulate, arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0, engine=eng
+        )
         try:
-            runs[name] = simulate(arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0, engine=eng)
+            runs[name] = run() if accuracy is None else resolve(run, engine=eng, rtol=accuracy)
         except SimulationError as exc:
             failed[name] = str(exc)
         walls[name] = time.perf_counter() - start
@@ -232,6 +245,7 @@ def run_extended(
             "dt": DT,
             "t_final": float(t_final),
             "engine": engine,
+            "accuracy": accuracy,
             "gains": tuned.gains.as_array().tolist(),
             "nmpc": {
                 "period": settings.period,
@@ -243,8 +257,32 @@ def run_extended(
     )
 
 
-def _best(result_runs: Mapping[str, SimulationResult]) -> NDArray[np.float64]:
-    return np.min(np.stack([r.metrics().mae for r in result_runs.values()]), axis=0)
+_BARS = "; +-: estimated integration error; '<=': a bound (error not below 1 % of the value)"
+
+
+def _cell(res: SimulationResult | None, key: str, j: int, rtol: float) -> str:
+    if res is None:
+        return "failed"
+    value = float(getattr(res.metrics(), key)[j])
+    if res.metric_error is None:
+        return f"{value:.3e}"
+    return format_metric(value, float(getattr(res.metric_error, key)[j]), rtol=rtol)
+
+
+def _upper(
+    runs: Mapping[str, SimulationResult], rtol: float
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, NDArray[np.bool_]]]:
+    """Each run's MAE, its bound (value + error) where the error is not below ``rtol`` of
+    it, and where that is so."""
+    value, bound = {}, {}
+    for n, r in runs.items():
+        m, e = r.metrics(), r.metric_error
+        unresolved = (
+            np.zeros(m.mae.shape, bool) if e is None else ~e.resolved(m, rtol=rtol, names=("mae",))
+        )
+        value[n] = np.where(unresolved, m.mae + (0.0 if e is None else e.mae), m.mae)
+        bound[n] = unresolved
+    return value, bound
 
 
 def format_extended(result: ExtendedTable) -> str:
@@ -257,33 +295,40 @@ def format_extended(result: ExtendedTable) -> str:
         "from rest on the reference; every controller designed and run on the nominal model",
         "",
     ]
-    head = f"{'joint':>5} | " + " | ".join(f"{n:>10}" for n in names)
+    rtol = p.get("accuracy") or RTOL
+    head = f"{'joint':>5} | " + " | ".join(f"{n:>16}" for n in names)
+    ratio_head = f"{'joint':>5} | " + " | ".join(f"{n:>10}" for n in names)
     for key, label in (("mae", "MAE (rad)"), ("rmse", "RMSE (rad)")):
-        lines += [label, head, "-" * len(head)]
+        lines += [label + _BARS, head, "-" * len(head)]
         for j in range(4):
-            cells = []
-            for n in names:
-                if n in result.runs:
-                    cells.append(f"{getattr(result.runs[n].metrics(), key)[j]:>10.3e}")
-                else:
-                    cells.append(f"{'failed':>10}")
+            cells = [f"{_cell(result.runs.get(n), key, j, rtol):>16}" for n in names]
             lines.append(f"{j + 1:>5} | " + " | ".join(cells))
         lines.append("")
     if result.runs:
-        best = _best(result.runs)
-        lines += ["MAE / best MAE of the joint (1 = the best tracking found on this arm)", head]
-        lines.append("-" * len(head))
+        value, bound = _upper(result.runs, rtol)
+        best_of = {j: min(value, key=lambda n, j=j: value[n][j]) for j in range(4)}
+        lines += [
+            "MAE / best MAE of the joint (1 = the best tracking found on this arm; a bound "
+            "'<=' counts as its value: '>=' marks a ratio to a bound)",
+            ratio_head,
+            "-" * len(ratio_head),
+        ]
         for j in range(4):
-            cells = [
-                f"{result.runs[n].metrics().mae[j] / best[j]:>10.3g}"
-                if n in result.runs
-                else f"{'-':>10}"
-                for n in names
-            ]
+            b = best_of[j]
+            cells = []
+            for n in names:
+                if n not in value:
+                    cells.append(f"{'-':>10}")
+                    continue
+                ratio = f"{value[n][j] / value[b][j]:.3g}"
+                if n != b and bound[b][j] and not bound[n][j]:
+                    ratio = ">=" + ratio
+                cells.append(f"{ratio:>10}")
             lines.append(f"{j + 1:>5} | " + " | ".join(cells))
         lines.append("")
+    lines += accuracy_lines(result.runs, rtol=rtol)
     lines.append(
-        "run time (s, this machine, not deterministic): "
+        "run time (s, this machine, not deterministic; with the check runs): "
         + ", ".join(
             f"{n} {result.wall_times[n]:.2f} ({result.engines[n]})"
             for n in names
@@ -314,6 +359,7 @@ def extended_to_json(result: ExtendedTable) -> dict[str, Any]:
             "rmse": m.rmse.tolist(),
             "max_error": m.max_error.tolist(),
             "engine": result.engines[n],
+            **accuracy_to_json(r, rtol=result.parameters.get("accuracy") or RTOL),
         }
     for n, reason in result.failed.items():
         out[n] = {"status": "failed", "reason": reason, "engine": result.engines[n]}
@@ -444,6 +490,9 @@ class ModelErrorTable:
     """The NMPC's solve-time statistics by scenario."""
     parameters: dict[str, Any] = field(default_factory=dict)
     """Run settings."""
+    errors_of: dict[tuple[str, str], MetricError] = field(default_factory=dict)
+    """The estimated integration error of each run's metrics, same keys (runs checked by
+    :func:`hedgedyn.simulation.accuracy.resolve`)."""
 
 
 def run_model_error(
@@ -460,6 +509,7 @@ def run_model_error(
     mpc_settings: MPCSettings | None = None,
     seed: int = 0,
     on_run: Callable[[str, str, float], None] | None = None,
+    accuracy: float | None = RTOL,
 ) -> ModelErrorTable:
     """Run the controllers, designed on the nominal model, under each model error.
 
@@ -485,6 +535,8 @@ def run_model_error(
         Seed of the sensor noise.
     on_run : callable, optional
         ``on_run(scenario, controller, seconds)`` after each run.
+    accuracy : float or None
+        Target relative integration error of every MAE and RMSE (:func:`run_extended`).
 
     Notes
     -----
@@ -521,6 +573,7 @@ def run_model_error(
     failed: dict[tuple[str, str], str] = {}
     walls: dict[tuple[str, str], float] = {}
     timing: dict[str, Mapping[str, float]] = {}
+    errors_of: dict[tuple[str, str], MetricError] = {}
     for err in errs:
         plant = model if err.nominal_plant else plant_for(err)
         if not isinstance(plant, HydraulicArm):
@@ -537,20 +590,25 @@ def run_model_error(
         for n in names:
             ctrl = designs[n]
             start = time.perf_counter()
+            eng = _engine_for(n, engine)
+            run = functools.partial(
+                simulate,
+                plant,
+                ctrl,
+                ref,
+                t_final=t_final,
+                dt=DT,
+                x0=x0,
+                disturbance=dist,
+                measurement=sensor,
+                engine=eng,
+            )
             try:
-                res = simulate(
-                    plant,
-                    ctrl,
-                    ref,
-                    t_final=t_final,
-                    dt=DT,
-                    x0=x0,
-                    disturbance=dist,
-                    measurement=sensor,
-                    engine=_engine_for(n, engine),
-                )
+                res = run() if accuracy is None else resolve(run, engine=eng, rtol=accuracy)
                 m = res.metrics()
                 mae[err.name, n], rmse[err.name, n] = m.mae, m.rmse
+                if res.metric_error is not None:
+                    errors_of[err.name, n] = res.metric_error
                 if n == "NMPC":
                     timing[err.name] = dict(ctrl.timing())
             except SimulationError as exc:
@@ -567,7 +625,14 @@ def run_model_error(
         failed=failed,
         wall_times=walls,
         nmpc_timing=timing,
-        parameters={"dt": DT, "t_final": float(t_final), "engine": engine, "seed": int(seed)},
+        parameters={
+            "dt": DT,
+            "t_final": float(t_final),
+            "engine": engine,
+            "seed": int(seed),
+            "accuracy": accuracy,
+        },
+        errors_of=errors_of,
     )
 
 
@@ -585,6 +650,8 @@ def format_model_error(result: ModelErrorTable) -> str:
         f"{'joint ' + str(j + 1):^19}" for j in range(4)
     )
     lines += [head, "-" * len(head)]
+    rtol = p.get("accuracy") or RTOL
+    bounds = 0
     for err in result.errors:
         pid = result.mae.get((err.name, "PID"))
         for i, n in enumerate(result.controllers):
@@ -592,13 +659,19 @@ def format_model_error(result: ModelErrorTable) -> str:
             key = (err.name, n)
             if key in result.mae:
                 cells = []
+                e = result.errors_of.get(key)
                 for j, v in enumerate(result.mae[key]):
                     ratio = f"[{v / pid[j]:.2g}]" if pid is not None and n != "PID" else ""
-                    cells.append(f"{v:9.2e} {ratio:>9}")
+                    if e is None or e.mae[j] < rtol * v:
+                        cells.append(f"{v:9.2e} {ratio:>9}")
+                    else:
+                        bounds += 1
+                        cells.append(f"<={v + e.mae[j]:.2e}{ratio:>9}")
                 lines.append(f"{label:<14} {n:<10} | " + " | ".join(cells))
             else:
                 lines.append(f"{label:<14} {n:<10} | failed: {result.failed.get(key, '?')}")
         lines.append("")
+    lines.append(_model_error_check(result, rtol, bounds))
     for err in result.errors:
         lines.append(f"  {err.name}: {err.description}")
     for name, t in result.nmpc_timing.items():
@@ -610,6 +683,28 @@ def format_model_error(result: ModelErrorTable) -> str:
     return "\n".join(lines)
 
 
+def _model_error_check(result: ModelErrorTable, rtol: float, bounds: int) -> str:
+    if not result.errors_of:
+        return "Integration error: not estimated."
+    with np.errstate(divide="ignore", invalid="ignore"):
+        worst = max(
+            float(np.max(np.where(e.mae == 0, 0.0, e.mae / result.mae[k])))
+            for k, e in result.errors_of.items()
+        )
+    methods = sorted({e.method.split(",")[0] for e in result.errors_of.values()})
+    unchecked = len(result.mae) - len(result.errors_of)
+    verdict = (
+        "check passed"
+        if bounds == 0 and unchecked == 0
+        else f"check NOT passed: {bounds} MAE(s) marked '<=' are bounds"
+        + (f", {unchecked} run(s) not estimated" if unchecked else "")
+    )
+    return (
+        f"Integration error of every MAE (estimated: {', '.join(methods)}): largest "
+        f"{worst:.1e} of the MAE, target below {100 * rtol:g} %: {verdict}"
+    )
+
+
 def model_error_to_json(result: ModelErrorTable) -> dict[str, Any]:
     """The model-error table as a JSON-ready dict."""
     rows = []
@@ -619,6 +714,8 @@ def model_error_to_json(result: ModelErrorTable) -> dict[str, Any]:
             row: dict[str, Any] = {"scenario": err.name, "controller": n}
             if key in result.mae:
                 row.update(mae=result.mae[key].tolist(), rmse=result.rmse[key].tolist())
+                e = result.errors_of.get(key)
+                row["integration_error"] = e.as_dict() if e is not None else None
             else:
                 row.update(status="failed", reason=result.failed.get(key))
             rows.append(row)

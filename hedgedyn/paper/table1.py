@@ -16,7 +16,8 @@ with the solver's message; no placeholder numbers are ever shown.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,6 +32,7 @@ from hedgedyn.paper.controllers import controller
 from hedgedyn.paper.data import CONTROLLERS, DT, T_FINAL, TABLE1, TABLE1_RATIOS_TEXT
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES, SimulationResult, simulate
+from hedgedyn.simulation.accuracy import RTOL, resolve
 from hedgedyn.simulation.grid import sample_count
 
 if TYPE_CHECKING:  # pandas is imported by the functions that build frames (import stays fast)
@@ -38,6 +40,8 @@ if TYPE_CHECKING:  # pandas is imported by the functions that build frames (impo
 
 __all__ = [
     "Table1Result",
+    "accuracy_lines",
+    "accuracy_to_json",
     "format_table",
     "run_table1",
     "timeseries",
@@ -76,6 +80,7 @@ def run_table1(
     anfis_source: str | None = None,
     anfis_data_dir: str | None = None,
     engine: str = DEFAULT_ENGINE,
+    accuracy: float | None = RTOL,
 ) -> Table1Result:
     """Simulate the controllers on a case and collect the runs.
 
@@ -98,6 +103,12 @@ def run_table1(
     engine : {"continuous", "sampled", "rk4"}
         The engine of :func:`hedgedyn.simulate` (:data:`hedgedyn.simulation.ENGINES`; how
         far their Table 1 metrics differ is measured in ``docs/theory/performance.rst``).
+    accuracy : float or None
+        Target relative integration error of every MAE and RMSE (1 % by default): each run
+        is checked by the same run with every tolerance 100x tighter (``"rk4"``: twice the
+        substeps) and tightened once more where a metric misses it
+        (:func:`hedgedyn.simulation.accuracy.resolve`); the runs carry their
+        ``metric_error``. None: the runs at the engine's defaults, unchecked.
 
     Raises
     ------
@@ -118,6 +129,10 @@ def run_table1(
         if name not in CONTROLLERS:
             raise InputError(f"controller must be one of {CONTROLLERS}, got {name!r}")
     sample_count(t_final, DT)  # a run too short or too long is refused before any tuning
+    if accuracy is not None and not (
+        isinstance(accuracy, (int, float)) and np.isfinite(accuracy) and 0 < accuracy < 1
+    ):
+        raise InputError(f"accuracy must be in (0, 1) or None, got {accuracy!r}")
     arm = HydraulicArm.default() if plant is None else plant
     tuned = base_gains(case, arm)
     ref = reference(case)
@@ -137,10 +152,17 @@ def run_table1(
         if name == "ANFIS-PID":
             sources[name] = str(getattr(ctrl.schedule, "source", "unknown"))
         options = {"progress": progress} if engine == "sampled" else {}
+        run = functools.partial(simulate, arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0)
         try:
-            runs[name] = simulate(
-                arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0, engine=engine, **options
-            )
+            if accuracy is None:
+                runs[name] = run(engine=engine, **options)
+            else:
+                runs[name] = resolve(
+                    functools.partial(run, engine=engine),
+                    engine=engine,
+                    options=options,
+                    rtol=accuracy,
+                )
         except SimulationError as exc:
             failed[name] = str(exc)
     g = tuned.gains
@@ -161,6 +183,7 @@ def run_table1(
             "ec_max": tuned.ec_max.tolist(),
             "plant": repr(arm),
             "anfis_training_source": sources.get("ANFIS-PID"),
+            "accuracy": accuracy,
         },
     )
 
@@ -200,6 +223,7 @@ def to_json(result: Table1Result) -> dict[str, Any]:
                 "tracking_time": [float(x) if np.isfinite(x) else None for x in m.tracking_time],
                 # None for the compiled RK4 engine, which takes no IDAS steps
                 "idas_steps": int(res.stats["nsteps"]) if "nsteps" in res.stats else None,
+                **accuracy_to_json(res, rtol=result.parameters.get("accuracy") or RTOL),
             }
             if name == "ANFIS-PID":
                 out[name]["training_source"] = result.parameters.get("anfis_training_source")
@@ -274,8 +298,74 @@ def write_timeseries(result: Table1Result, path: str | Path) -> Path:
     return _io.atomic_write(path, lambda tmp: df.to_parquet(tmp, index=False))
 
 
+def accuracy_to_json(res: SimulationResult, *, rtol: float = RTOL) -> dict[str, Any]:
+    """A run's integration-error estimate for the JSON of a table.
+
+    Keys ``"integration_error"`` (the estimate per metric and joint, rad, with its method
+    and the run's tolerances; null for an unchecked run) and ``"resolved"`` (per joint:
+    whether the MAE and RMSE errors are below ``rtol`` of them; null when unchecked).
+    """
+    err = res.metric_error
+    if err is None:
+        return {"integration_error": None, "resolved": None}
+    return {
+        "integration_error": err.as_dict(),
+        "resolved": [bool(v) for v in err.resolved(res.metrics(), rtol=rtol)],
+    }
+
+
+def accuracy_lines(runs: Mapping[str, SimulationResult], *, rtol: float = RTOL) -> list[str]:
+    """The lines of a table that state its numbers' integration error.
+
+    Per run: the largest relative error of its MAE and of its RMSE over the joints, the
+    tolerances of the run and how the error was estimated, and whether every MAE and RMSE
+    has an error below ``rtol`` of it (the check passed) or which are bounds only.
+    """
+    if not runs:
+        return []
+    checked = {n: (r, r.metric_error) for n, r in runs.items() if r.metric_error is not None}
+    if not checked:
+        return ["Integration error: not estimated (accuracy=None).", ""]
+    method = next(iter(checked.values()))[1].method
+    lines = [
+        f"Integration error of each MAE and RMSE (estimated: {method}); largest relative "
+        f"error over the joints, MAE / RMSE; target below {100 * rtol:g} %:"
+    ]
+    passed = True
+    for n, (r, err) in checked.items():
+        m = r.metrics()
+        rel_mae, rel_rmse = np.max(err.relative(m, "mae")), np.max(err.relative(m, "rmse"))
+        ok = err.resolved(m, rtol=rtol)
+        passed &= bool(np.all(ok))
+        verdict = (
+            "passed"
+            if np.all(ok)
+            else "bounds only on joint(s) " + ", ".join(str(j + 1) for j in np.flatnonzero(~ok))
+        )
+        lines.append(f"  {n:>10}: {rel_mae:.1e} / {rel_rmse:.1e} at {err.setting}: {verdict}")
+    unchecked = sorted(set(runs) - set(checked))
+    if unchecked:
+        passed = False
+        lines.append(f"  not estimated (the check run failed): {', '.join(unchecked)}")
+    lines.append(
+        f"  check {'passed' if passed else 'NOT passed'}: every printed MAE and RMSE "
+        + ("is resolved to the target" if passed else "marked '<=' is an upper bound")
+    )
+    lines.append("")
+    return lines
+
+
 def _fmt(x: float) -> str:
     return f"{x:.6f}"
+
+
+def _cell(res: SimulationResult, key: str, j: int, rtol: float) -> str:
+    # a metric whose integration error is not below rtol of it is printed as its bound
+    value = float(getattr(res.metrics(), key)[j])
+    err = res.metric_error
+    if err is None or float(err.relative(res.metrics(), key)[j]) < rtol:
+        return _fmt(value)
+    return "<=" + _fmt(value + float(getattr(err, key)[j]))
 
 
 def format_table(result: Table1Result) -> str:
@@ -300,12 +390,13 @@ def format_table(result: Table1Result) -> str:
     head += " || " + " | ".join(f"{'RMSE ' + n:^21}" for n in names)
     lines += [head, "-" * len(head)]
     metrics = {n: r.metrics() for n, r in result.runs.items()}
+    rtol = result.parameters.get("accuracy") or RTOL
     for j in range(4):
         cells = []
         for key in ("mae", "rmse"):
             row = []
             for n in names:
-                ours = _fmt(getattr(metrics[n], key)[j]) if n in metrics else "failed  "
+                ours = _cell(result.runs[n], key, j, rtol) if n in metrics else "failed  "
                 theirs = _fmt(TABLE1[n][key][j]) if result.case == "top" else "   n/a  "
                 row.append(f"{ours:>9} / {theirs}")
             cells.append(" | ".join(row))
@@ -321,6 +412,7 @@ def format_table(result: Table1Result) -> str:
     for name, reason in result.failed.items():
         lines.append(f"{name}: FAILED -- {reason}")
     lines.append("")
+    lines += accuracy_lines(result.runs, rtol=result.parameters.get("accuracy") or RTOL)
     lines.append(
         "Base gains (IAE-optimal under M_s <= 1.7, hedgedyn.control.tuning): "
         + "; ".join(
