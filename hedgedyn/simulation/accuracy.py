@@ -13,7 +13,7 @@ This module estimates that error by a *check run*, the same loop integrated more
     (and the ``"continuous"`` engine's looser acceleration tolerance) are kept
     (:func:`tightened`). The check run's error is about 100 times smaller, so the error of
     each metric is :math:`|m - m_c|`. A controller's own states keep the tolerances it gives
-    them (:attr:`hedgedyn.control.ContinuousLaw.atol`), tightened relatively by ``reltol``.
+    them (``atol`` of :class:`hedgedyn.control.ContinuousLaw`), tightened relatively by ``reltol``.
 ``"rk4"``
     Twice the RK4 substeps per sample, and Richardson's estimate for a method of order 4:
     :math:`|m - m_c|\, 2^4 / (2^4 - 1)`. The ``"idas"`` integrator of that engine takes no
@@ -63,7 +63,7 @@ ERROR_FACTOR: float = 100.0
 RK4_ORDER: int = 4
 #: How many times more RK4 substeps the check run of the ``"rk4"`` engine takes.
 RK4_REFINEMENT: int = 2
-#: The largest relative error of a printed MAE or RMSE (issue 20: below 1 % of it).
+#: The target of the tables: a printed metric's relative error below 1 % (issue 20).
 RTOL: float = 0.01
 #: How many times :func:`resolve` tightens by default: once, so that the check runs of the
 #: IDAS engines stay at or above ``reltol`` 1e-10 (their defaults' 1e-6 / 100 / 100), where
