@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any, Literal
 
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn.errors import InputError, SimulationError
+from hedgedyn.simulation.accuracy import estimate_error
 from hedgedyn.simulation.continuous import simulate_continuous
 from hedgedyn.simulation.result import Reference, SimulationResult
 from hedgedyn.simulation.rk4 import simulate_rk4
@@ -48,6 +50,7 @@ def simulate(
     raise_on_failure: bool = True,
     max_steps: int | None = None,
     max_wall_time: float | None = None,
+    error_estimate: bool = False,
     **options: Any,
 ) -> SimulationResult:
     """Simulate a controller on a plant from ``0`` to ``t_final``.
@@ -104,6 +107,11 @@ def simulate(
         on ``"continuous"`` and ``"rk4"``, every sample on ``"sampled"``;
         :mod:`~hedgedyn.simulation.budget`); a run that has used one up fails with
         :class:`~hedgedyn.errors.BudgetError` naming the simulated time it reached.
+    error_estimate : bool
+        Also run the same loop more accurately (every IDAS tolerance 100x tighter;
+        ``"rk4"``: twice the substeps, Richardson's estimate) and set the result's
+        ``metric_error`` to the estimated numerical error of each metric
+        (:mod:`~hedgedyn.simulation.accuracy`). Costs the check run.
     **options
         Engine options: ``progress``, ``options`` (IDAS tolerances, ``"sampled"``);
         ``integrator``, ``substeps``, ``jit`` (``"rk4"``); ``options``, ``jit``
@@ -133,6 +141,25 @@ def simulate(
             f"unknown option(s) {sorted(unknown)} for engine {engine!r}; it takes "
             f"{sorted(_ENGINE_OPTIONS[engine]) or 'none'}"
         )
+    if error_estimate not in (True, False):
+        raise InputError(f"error_estimate must be True or False, got {error_estimate!r}")
+    if error_estimate:
+        run = functools.partial(
+            simulate,
+            plant,
+            controller,
+            reference,
+            t_final=t_final,
+            dt=dt,
+            x0=x0,
+            disturbance=disturbance,
+            measurement=measurement,
+            engine=engine,
+            raise_on_failure=raise_on_failure,
+            max_steps=max_steps,
+            max_wall_time=max_wall_time,
+        )
+        return estimate_error(run, engine=engine, options=options)
     common: dict[str, Any] = {
         "t_final": t_final,
         "dt": dt,
