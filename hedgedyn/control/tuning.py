@@ -129,20 +129,81 @@ def _controller_tf(kp: float, ki: float, kd: float, dt: float) -> tuple[NDArray,
     return num, den
 
 
+class _JointLoop:
+    """The discrete loop of one joint for many gains: what does not depend on them, once.
+
+    The frequency grid of :func:`max_sensitivity` and the plant's polynomials are prepared at
+    construction; each candidate then costs two convolutions (no :class:`numpy.poly1d`), the
+    roots of the characteristic polynomial, two polynomial evaluations on the grid and one
+    filter pass. The arithmetic is the one the module has always used, operation for
+    operation, so the tuned gains are the same bit for bit: Nelder-Mead on this cost is
+    sensitive to rounding (the M_s penalty makes a ridge), and an algebraically equal form
+    (e.g. ``C(z) P(z)`` from precomputed factors) can end in another local optimum.
+    """
+
+    def __init__(self, plant: tuple[NDArray, NDArray], dt: float) -> None:
+        self.num = np.trim_zeros(np.atleast_1d(np.asarray(plant[0], dtype=float)), "f")
+        self.den = np.trim_zeros(np.atleast_1d(np.asarray(plant[1], dtype=float)), "f")
+        self.dt = float(dt)
+        w = np.logspace(-3, np.log10(np.pi / dt), _N_FREQ)
+        self._z = np.exp(1j * w * dt)
+
+    def _polynomials(
+        self, gains: tuple[float, float, float]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Loop numerator and denominator and the closed loop's characteristic polynomial."""
+        cn, cd = _controller_tf(*gains, self.dt)
+        ln = np.convolve(np.trim_zeros(cn, "f"), self.num)
+        ld = np.convolve(cd, self.den)
+        return ln, ld, np.polyadd(ld, ln)
+
+    def _ms(self, ln: NDArray[np.float64], ld: NDArray[np.float64]) -> float:
+        loop = np.polyval(ln, self._z) / np.polyval(ld, self._z)
+        return float(np.max(np.abs(1.0 / (1.0 + loop))))
+
+    def max_sensitivity(self, gains: tuple[float, float, float]) -> float:
+        """:math:`M_s` on the grid, ``inf`` if the closed loop is unstable."""
+        ln, ld, char = self._polynomials(gains)
+        if np.any(np.abs(np.roots(char)) >= 1.0 - 1e-12):
+            return float("inf")
+        return self._ms(ln, ld)
+
+    def _error(
+        self, ln: NDArray[np.float64], char: NDArray[np.float64], reference: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        # scipy.signal pulls in scipy.stats (~0.5 s of import): imported where needed, so
+        # that `import hedgedyn` and a cached `hedgedyn table1` do not pay for it
+        from scipy import signal
+
+        # lfilter reads coefficients in powers of 1/z: pad the numerator to the
+        # denominator's degree so that deg(num) < deg(den) keeps its delay.
+        num = np.concatenate([np.zeros(len(char) - len(ln)), ln])
+        return reference - signal.lfilter(num, char, reference)
+
+    def error(
+        self, gains: tuple[float, float, float], reference: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Tracking error (rad) of the linear closed loop on ``reference``."""
+        ln, _, char = self._polynomials(gains)
+        return self._error(ln, char, reference)
+
+    def cost_terms(
+        self, gains: tuple[float, float, float], reference: NDArray[np.float64]
+    ) -> tuple[float, float]:
+        """``(M_s, IAE)`` of one candidate; ``(inf, nan)`` if the loop is unstable."""
+        ln, ld, char = self._polynomials(gains)
+        if np.any(np.abs(np.roots(char)) >= 1.0 - 1e-12):
+            return float("inf"), float("nan")
+        err = self._error(ln, char, reference)
+        return self._ms(ln, ld), float(np.sum(np.abs(err)) * self.dt)
+
+
 def max_sensitivity(
     plant: tuple[NDArray, NDArray], gains: tuple[float, float, float], dt: float
 ) -> float:
     """:math:`M_s = \\max_\\omega |1/(1 + C P)|` of the discrete loop on a log grid to Nyquist;
     ``inf`` if the closed loop is unstable."""
-    cn, cd = _controller_tf(*gains, dt)
-    ln, ld = np.polymul(cn, plant[0]), np.polymul(cd, plant[1])
-    char = np.polyadd(ld, ln)
-    if np.any(np.abs(np.roots(char)) >= 1.0 - 1e-12):
-        return float("inf")
-    w = np.logspace(-3, np.log10(np.pi / dt), _N_FREQ)
-    z = np.exp(1j * w * dt)
-    loop = np.polyval(ln, z) / np.polyval(ld, z)
-    return float(np.max(np.abs(1.0 / (1.0 + loop))))
+    return _JointLoop(plant, dt).max_sensitivity(gains)
 
 
 def closed_loop_error(
@@ -152,17 +213,7 @@ def closed_loop_error(
     dt: float,
 ) -> NDArray[np.float64]:
     """Tracking error (rad) of the linear discrete closed loop, one value per sample."""
-    # scipy.signal pulls in scipy.stats (~0.5 s of import): imported where needed, so
-    # that `import hedgedyn` and a cached `hedgedyn table1` do not pay for it
-    from scipy import signal
-
-    cn, cd = _controller_tf(*gains, dt)
-    ln, ld = np.polymul(cn, plant[0]), np.polymul(cd, plant[1])
-    char = np.polyadd(ld, ln)
-    # lfilter reads coefficients in powers of 1/z: pad the numerator to the denominator's
-    # degree so that deg(num) < deg(den) keeps its delay.
-    num = np.concatenate([np.zeros(len(char) - len(ln)), ln])
-    return reference - signal.lfilter(num, char, reference)
+    return _JointLoop(plant, dt).error(gains, reference)
 
 
 def closed_loop_iae(
@@ -197,41 +248,58 @@ class JointTuning:
     """Largest absolute error rate of the tuned linear loop (rad/s)."""
 
 
+#: Nelder-Mead's settings of :func:`tune_pid_gains` (log-gain tolerance, cost tolerance,
+#: iterations).
+_NM_OPTIONS = {"xatol": 1e-3, "fatol": 1e-9, "maxiter": 400}
+
+
+def _grid_start(loop: _JointLoop, ms_max: float) -> NDArray[np.float64]:
+    # The deterministic start: the largest proportional gain on a log grid for which a P loop
+    # (with a negligible integral) meets the M_s bound, a slow integral (Ti = 2 s) and a
+    # small derivative (Td = 2 ms).
+    feasible = [
+        kp for kp in np.logspace(-2, 4, 61) if loop.max_sensitivity((kp, 1e-9, 1e-9)) <= ms_max
+    ]
+    if not feasible:
+        raise TuningError(f"no proportional gain in [1e-2, 1e4] V/rad meets M_s <= {ms_max}")
+    kp0 = feasible[-1]
+    return np.log([kp0, kp0 / 2.0, kp0 * 2e-3])
+
+
 def _tune_joint(
-    plant: tuple[NDArray, NDArray], reference: NDArray[np.float64], dt: float, ms_max: float
+    plant: tuple[NDArray, NDArray],
+    reference: NDArray[np.float64],
+    dt: float,
+    ms_max: float,
+    start: tuple[float, float, float] | None = None,
 ) -> JointTuning:
     # scipy.optimize pulls in scipy.stats (~0.5 s of import): imported where needed, so
     # that `import hedgedyn` and a cached `hedgedyn table1` do not pay for it
     from scipy import optimize
 
+    loop = _JointLoop(plant, dt)
+
     def cost(theta: NDArray[np.float64]) -> float:
-        g = tuple(np.exp(theta))
-        ms = max_sensitivity(plant, g, dt)
+        ms, iae = loop.cost_terms(tuple(np.exp(theta)), reference)
         if not np.isfinite(ms):
             return 1e6
         penalty = 1e3 * max(0.0, ms - ms_max) ** 2
-        return closed_loop_iae(plant, g, reference, dt) * (1.0 + penalty)
+        return iae * (1.0 + penalty)
 
-    # Deterministic start: the largest proportional gain on a log grid for which a P loop
-    # (with a negligible integral) meets the M_s bound, a slow integral (Ti = 2 s) and a small
-    # derivative (Td = 2 ms).
-    feasible = [
-        kp
-        for kp in np.logspace(-2, 4, 61)
-        if max_sensitivity(plant, (kp, 1e-9, 1e-9), dt) <= ms_max
-    ]
-    if not feasible:
-        raise TuningError(f"no proportional gain in [1e-2, 1e4] V/rad meets M_s <= {ms_max}")
-    kp0 = feasible[-1]
-    start = np.log([kp0, kp0 / 2.0, kp0 * 2e-3])
-    res = optimize.minimize(
-        cost, start, method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-9, "maxiter": 400}
-    )
+    theta0 = None
+    if start is not None:
+        g0 = tuple(float(v) for v in start)
+        # a warm start is used only where it is a stable loop within the bound
+        if all(np.isfinite(g0)) and min(g0) > 0 and loop.max_sensitivity(g0) <= ms_max:
+            theta0 = np.log(g0)
+    if theta0 is None:
+        theta0 = _grid_start(loop, ms_max)
+    res = optimize.minimize(cost, theta0, method="Nelder-Mead", options=_NM_OPTIONS)
     kp, ki, kd = (float(v) for v in np.exp(res.x))
-    ms = max_sensitivity(plant, (kp, ki, kd), dt)
+    ms = loop.max_sensitivity((kp, ki, kd))
     if not ms <= ms_max * 1.01:
         raise TuningError(f"tuning did not meet M_s <= {ms_max}: got {ms:.3g}")
-    err = closed_loop_error(plant, (kp, ki, kd), reference, dt)
+    err = loop.error((kp, ki, kd), reference)
     return JointTuning(
         kp=kp,
         ki=ki,
@@ -251,6 +319,7 @@ def tune_pid_gains(
     dt: float = 1e-3,
     t_final: float = 10.0,
     ms_max: float = 1.7,
+    start: PIDGains | None = None,
 ) -> tuple[PIDGains, tuple[JointTuning, ...]]:
     """Tune the base PID gains of every joint (see the module docstring).
 
@@ -267,24 +336,45 @@ def tune_pid_gains(
         Horizon of the IAE (s).
     ms_max : float
         Robustness bound on the maximum sensitivity, > 1.
+    start : PIDGains, optional
+        Where the optimisation starts (a *warm start*, e.g. the gains tuned on a nominal
+        plant when tuning a perturbed one: the same design, in a third to a half of the cost
+        evaluations). A joint whose start is not a stable loop within the bound starts from
+        the deterministic grid start instead, which is the default for every joint. The
+        result is the optimum nearest the start: for a unimodal cost the same gains within
+        the optimiser's tolerance (``xatol`` 1e-3 on the log gains), not bit for bit.
 
     Returns
     -------
     gains : PIDGains
     details : tuple of JointTuning
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On a bound ``ms_max <= 1``, a non-positive or non-finite ``dt`` or ``t_final``, or a
+        ``start`` for another number of joints.
+    hedgedyn.errors.TuningError
+        If no proportional gain meets the bound, or the optimum does not.
     """
     if not ms_max > 1.0:
         raise InputError(f"ms_max must exceed 1, got {ms_max!r}")
     for name, v in (("dt", dt), ("t_final", t_final)):
         if not (np.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive finite time in s, got {v!r}")
+    if start is not None:
+        if not isinstance(start, PIDGains):
+            raise InputError(f"start must be PIDGains or None, got {type(start).__name__}")
+        if start.n != arm.n_joints:
+            raise InputError(f"start has gains for {start.n} joints, the arm has {arm.n_joints}")
     t = np.arange(round(t_final / dt) + 1) * dt
     q_ref = np.asarray(reference(t)[0], dtype=float)
     A, B = linearise(arm, q_ref[0], friction=False)
     details = []
     for j in range(arm.n_joints):
         plant = joint_model(A, B, j, dt)
-        details.append(_tune_joint(plant, q_ref[:, j] - q_ref[0, j], dt, ms_max))
+        g0 = None if start is None else tuple(start.as_array()[:, j])
+        details.append(_tune_joint(plant, q_ref[:, j] - q_ref[0, j], dt, ms_max, g0))
     gains = PIDGains([d.kp for d in details], [d.ki for d in details], [d.kd for d in details])
     return gains, tuple(details)
 
