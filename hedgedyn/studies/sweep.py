@@ -25,7 +25,10 @@ Backends
     ``"inprocess"`` (one run after another), ``"process"`` (a local
     :class:`~concurrent.futures.ProcessPoolExecutor`, ``spawn`` start method; the default) and
     ``"dask"`` (:mod:`dask.distributed`: the scheduler at ``scheduler``, or a
-    :class:`~dask.distributed.LocalCluster` made for the sweep). Every run is a pure function
+    :class:`~dask.distributed.LocalCluster` made for the sweep). The pool and the cluster get
+    the runs in batches (:func:`hedgedyn.studies.batch.iter_batches`: one task carries several
+    runs, each worker keeps its arm, gains and controllers for all of them), and each
+    finished batch's runs are journalled as it comes back. Every run is a pure function
     of its spec -- the controllers keep the gains tuned on the nominal arm, the noise is
     seeded -- so the table does not depend on the backend or the number of workers. Only the
     client writes files, so Dask workers on other machines need no shared file system.
@@ -34,20 +37,14 @@ Output
     :func:`read_table`).
 
 Each worker process caches the nominal arm, the tuned base gains per case and the controllers
-(:func:`run_one`); a perturbed arm is built (and JIT-compiled) per run.
+(:func:`run_one`); a perturbed arm is built per run (its loops compiled per plant until the
+plant's parameters are inputs of the compiled loops, issue 20 item 1).
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import ctypes
 import hashlib
 import json
-import os
-import signal
-import sys
-import threading
-import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -63,13 +60,13 @@ from hedgedyn.errors import (
     DataNotFoundError,
     InputError,
     InputTypeError,
-    MissingDependencyError,
     SweepError,
 )
 from hedgedyn.paper.data import CONTROLLERS
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import ENGINES, simulate
 from hedgedyn.simulation.grid import sample_count
+from hedgedyn.studies.batch import BACKENDS, BatchError, RowError, iter_batches
 from hedgedyn.studies.perturbations import FAMILIES, Scenario, build_run, sample_family
 
 __all__ = [
@@ -89,8 +86,6 @@ __all__ = [
     "write_table",
 ]
 
-#: Execution backends of :func:`run_sweep`.
-BACKENDS: Final[tuple[str, ...]] = ("inprocess", "process", "dask")
 #: Version of the run-id recipe and the row layout; bump when either changes.
 #: Engine of sweep runs unless told otherwise (it has the sensor models the families use).
 DEFAULT_SWEEP_ENGINE: Final[str] = "rk4"
@@ -491,118 +486,35 @@ def _run_inprocess(todo: Sequence[RunSpec], runner: Callable, done: Callable) ->
         done(spec, row)
 
 
-_PR_SET_PDEATHSIG: Final[int] = 1  # <linux/prctl.h>
-_PARENT_POLL_S: Final[float] = 0.5  # how often a worker without prctl checks its parent
-
-
-def _watch_parent(parent: int) -> None:
-    while True:
-        if os.getppid() != parent:
-            os._exit(1)  # the parent is gone: no one reads this worker's results
-        time.sleep(_PARENT_POLL_S)
-
-
-def _die_with_parent(parent: int) -> None:
-    """Pool initializer: the worker ends when the sweep's process ends, even by SIGKILL.
-
-    On Linux the kernel kills the worker when its parent dies (``prctl(PR_SET_PDEATHSIG,
-    SIGKILL)``, through :mod:`ctypes`); elsewhere, or if that call fails, a daemon thread polls
-    the parent's pid every 0.5 s. Without this, a worker of a killed sweep waits for work
-    forever and keeps :mod:`multiprocessing`'s resource tracker alive with it.
-    """
-    armed = False
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            armed = libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
-        except (OSError, AttributeError):  # pragma: no cover - a libc without prctl
-            armed = False
-    if os.getppid() != parent:  # the parent died before the worker got here
-        os._exit(1)
-    if not armed:  # pragma: no cover - macOS, Windows
-        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-
-
-def _run_process(
-    todo: Sequence[RunSpec], runner: Callable, done: Callable, workers: int | None
-) -> None:
-    import multiprocessing as mp
-
-    ctx = mp.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=ctx,
-        initializer=_die_with_parent,
-        initargs=(os.getpid(),),
-    )
-    try:
-        futures = {pool.submit(runner, spec): spec for spec in todo}
-        for fut in cf.as_completed(futures):
-            spec = futures[fut]
-            try:
-                row = fut.result()
-            except cf.process.BrokenProcessPool as exc:
-                raise SweepError(
-                    f"the process pool broke while running {spec.run_id} ({exc}); the finished "
-                    "runs are in the journal: run the sweep again to resume"
-                ) from exc
-            except Exception as exc:  # raised by the runner outside run_one's own guard
-                row = _failed_row(spec, exc)
-            done(spec, row)
-    except BaseException:
-        # Interrupted (Ctrl-C, SIGTERM in the command): stop the workers now rather than let
-        # them finish runs whose rows would be thrown away. The journal holds every finished
-        # run, so nothing is lost.
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            proc.terminate()
-        for proc in processes:
-            proc.join(timeout=5)
-        raise
-    pool.shutdown(wait=True)
-
-
-def _run_dask(
+def _run_batched(
     todo: Sequence[RunSpec],
     runner: Callable,
     done: Callable,
+    backend: str,
     workers: int | None,
     scheduler: str | None,
+    batch_size: int | None,
 ) -> None:
+    """The ``process`` and ``dask`` backends: batches of specs (:mod:`hedgedyn.studies.batch`);
+    each finished run is handed to ``done`` (journalled) as its batch comes back."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise MissingDependencyError(
-            "the dask backend needs dask.distributed: pip install 'dask[distributed]'"
-        ) from exc
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or 2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
-        futures = {
-            client.submit(runner, spec, key=f"hedgedyn-run-{spec.run_id}", pure=False): spec
-            for spec in todo
-        }
-        for fut in as_completed(list(futures)):
-            spec = futures[fut]
-            try:
-                row = fut.result()
-            except Exception as exc:  # e.g. KilledWorker: the task took its workers down
-                row = _failed_row(spec, exc)
+        for i, row in iter_batches(
+            runner,
+            todo,
+            backend=backend,
+            workers=workers,
+            batch_size=batch_size,
+            scheduler=scheduler,
+            errors="return",
+        ):
+            spec = todo[i]
+            if isinstance(row, RowError):  # raised by the runner outside run_one's guard
+                row = {**_failed_row(spec, RuntimeError()), "error": str(row)}
             done(spec, row)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    except BatchError as exc:
+        raise SweepError(
+            f"{exc}; the finished runs are in the journal: run the sweep again to resume"
+        ) from exc
 
 
 def _failed_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
@@ -628,6 +540,7 @@ def run_sweep(
     retry_failed: bool = False,
     progress: bool = True,
     runner: Callable[[RunSpec], dict[str, Any]] = run_one,
+    batch_size: int | None = None,
 ) -> Any:
     """Run a sweep, resuming from its journal, and return (and write) its table.
 
@@ -653,6 +566,10 @@ def run_sweep(
     runner : callable
         ``runner(spec) -> row``; :func:`run_one` by default (another runner must be picklable
         by reference for the ``process`` and ``dask`` backends).
+    batch_size : int, optional
+        Runs per task of the ``process`` and ``dask`` backends
+        (:func:`hedgedyn.studies.batch.run_batch`; default about four batches per worker, at
+        most 32 runs). The runs of a batch reach the journal together when it finishes.
 
     Returns
     -------
@@ -679,6 +596,8 @@ def run_sweep(
     """
     if workers is not None:
         workers = positive_int(workers, "workers")
+    if batch_size is not None:
+        batch_size = positive_int(batch_size, "batch_size")
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler is not None and backend != "dask":
@@ -721,10 +640,8 @@ def run_sweep(
         if todo:
             if backend == "inprocess":
                 _run_inprocess(todo, runner, done)
-            elif backend == "process":
-                _run_process(todo, runner, done, workers)
             else:
-                _run_dask(todo, runner, done, workers, scheduler)
+                _run_batched(todo, runner, done, backend, workers, scheduler, batch_size)
     except KeyboardInterrupt as exc:
         if isinstance(exc, SweepInterrupted):
             raise
