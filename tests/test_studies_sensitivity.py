@@ -93,3 +93,92 @@ def test_one_real_evaluation_near_nominal(arm) -> None:
     assert y.shape == (len(sens.OUTPUTS),) and np.all(np.isfinite(y))
     ratios = y[12:]
     assert np.all(ratios > 0) and np.all(ratios < 5)
+
+
+# ---------------------------------------------------------------------------- issue 20, item 3
+def test_bootstrap_intervals_cover_the_exact_indices_and_resolve_the_non_zero_ones() -> None:
+    # Oracle: the linear function's exact indices a_i^2 / sum a_j^2 (module docstring); the
+    # factor with a_4 = 0 moves nothing, so its estimates are exactly 0 with a zero-width
+    # interval: not resolved. Every output column is the same function scaled, so every
+    # column has the same indices.
+    screening, _, _ = sens.morris_screening(4, factors=FACTORS, run=_linear, seed=1)
+    res = sens.sobol_indices(screening, 256, top=4, factors=FACTORS, run=_linear, seed=2)
+    order = [res.sobol_factors.index(f.name) for f in FACTORS]
+    exact = A**2 / np.sum(A**2)
+    s1, c1 = res.s1[order, 0], res.s1_conf[order, 0]
+    st, ct = res.st[order, 0], res.st_conf[order, 0]
+    assert np.all(np.abs(s1 - exact) <= 2 * c1 + 1e-12)
+    assert np.all(np.abs(st - exact) <= 2 * ct + 1e-12)
+    np.testing.assert_array_equal(res.s1_resolved[order, 0], [True, True, True, False])
+    np.testing.assert_array_equal(res.st_resolved[order, 0], [True, True, True, False])
+    assert res.conf_level == 0.95 and res.num_resamples == 100 and res.sobol_n == 256
+    text = sens.format_report(res)
+    assert "95 % bootstrap intervals (100 resamples)" in text and "* = resolved" in text
+    assert "too small" not in text  # N = 256
+
+
+def test_a_higher_confidence_level_widens_the_intervals_by_the_normal_quantile() -> None:
+    # Oracle: SALib's interval is z_{(1 + c)/2} times the bootstrap standard deviation, and
+    # the same seed draws the same resamples, so the widths scale by the quantiles' ratio.
+    from scipy.stats import norm
+
+    screening, _, _ = sens.morris_screening(2, factors=FACTORS, run=_linear, seed=1)
+    kw = {"top": 3, "factors": FACTORS, "run": _linear, "seed": 3, "num_resamples": 50}
+    lo = sens.sobol_indices(screening, 64, conf_level=0.90, **kw)
+    hi = sens.sobol_indices(screening, 64, conf_level=0.99, **kw)
+    ratio = norm.ppf(0.995) / norm.ppf(0.95)
+    np.testing.assert_allclose(hi.s1_conf, lo.s1_conf * ratio, rtol=1e-12)
+    assert "too small" in sens.format_report(lo)  # N = 64
+
+
+def test_report_files_and_json_carry_the_intervals(tmp_path) -> None:
+    import json
+
+    screening, _, _ = sens.morris_screening(2, factors=FACTORS, run=_linear, seed=1)
+    res = sens.sobol_indices(screening, 16, top=2, factors=FACTORS, run=_linear, seed=2)
+    names = {p.name for p in sens.write_report(res, tmp_path)}
+    assert {"sensitivity.txt", "sobol.csv", "sensitivity.json", "tornado.png"} <= names
+    header = (tmp_path / "sobol.csv").read_text().splitlines()[0]
+    assert header == "factor,output,S1,S1_conf,ST,ST_conf,S1_resolved,ST_resolved"
+    data = json.loads((tmp_path / "sensitivity.json").read_text())
+    sob = data["sobol"]
+    assert sob["N"] == 16 and sob["conf_level"] == 0.95 and sob["num_resamples"] == 100
+    np.testing.assert_allclose(sob["S1_conf"], res.s1_conf)
+    assert np.array(sob["ST_resolved"]).shape == res.st.shape
+
+
+def test_bad_study_options_raise_before_anything_runs() -> None:
+    assert sens.check_options(6, 512, 12) == 6 * 13 + 512 * 14  # 7246 plants
+    assert sens.check_options(2, 0, 1) == 26
+    for args, match in [
+        ((1, 16, 3), "r must be"),
+        ((6, 500, 3), "power of 2"),
+        ((6, 16, 13), "top must be"),
+        ((6, True, 3), "power of 2"),
+    ]:
+        with raises(ValueError, match=match):
+            sens.check_options(*args)
+    for args, match in [((1, 0.95), "num_resamples"), ((100, 1.0), "conf_level")]:
+        with raises(ValueError, match=match):
+            sens.check_bootstrap(*args)
+    for kwargs, match in [
+        ({"tuning": "retrained"}, "tuning must be"),
+        ({"engine": "euler"}, "engine must be"),
+        ({"backend": "threads"}, "backend must be"),
+        ({"workers": 0}, "workers"),
+        ({"scheduler": "tcp://h:1"}, "needs backend='dask'"),
+    ]:
+        with raises(ValueError, match=match):
+            sens.Runs(**kwargs)
+    with raises(ValueError, match="tuning must be"):
+        sens.evaluate(np.full(len(sens.FACTORS), 0.5), tuning="retrained")
+
+
+def test_nominal_design_evaluation() -> None:
+    # The nominal design on a perturbed plant: the controllers of the default arm, a short
+    # run on the continuous engine; the ratios stay near 1 (the three share base gains).
+    y = sens.evaluate(
+        np.full(len(sens.FACTORS), 0.5), t_final=0.2, tuning="nominal", engine="continuous"
+    )
+    assert y.shape == (len(sens.OUTPUTS),) and np.all(np.isfinite(y))
+    assert np.all(y[12:] > 0) and np.all(y[12:] < 5)

@@ -14,17 +14,44 @@ own range (log-uniform where the range spans more than a decade and excludes zer
 uniform), plus the link masses (one scale in [0.8, 1.2] of the URDF's point masses, assumed
 by the project). Coulomb friction is capped at the static friction it may not exceed.
 
-*One evaluation* is Table 1 as the paper's procedure would make it **for that plant**: the
-base gains re-tuned on it (:func:`hedgedyn.paper.base_gains`, the same M_s-bounded IAE design),
-the fuzzy universes sized from its PID run, then PID, FPID and ANFIS-PID on the
-``"continuous"`` engine (without JIT: each plant is a new DAE, and compiling it would cost
-more than the run). The ANFIS-PID networks are the shipped ones, trained for the nominal
+*One evaluation* is Table 1 on that plant, with the controllers designed one of two ways
+(:data:`TUNINGS`, argument ``tuning`` of :func:`evaluate`):
+
+``"plant"`` (the paper's procedure applied to each plant)
+    the base gains re-tuned on it (:func:`hedgedyn.paper.base_gains`, the same M_s-bounded
+    IAE design), the fuzzy universes sized from its PID run, then PID, FPID and ANFIS-PID on
+    the ``"continuous"`` engine without JIT (the fuzzy universes' quantisation factors are
+    constants of the FPID's and ANFIS-PID's CasADi schedules, so a compiled loop would be
+    compiled again for every plant). Measured on the project's 2-core machine: about 1.5-2.5
+    core-seconds per plant, of which the tuning alone is 0.5-1.0 s (1,300-2,900 evaluations of
+    the tuning cost, Nelder-Mead to its iteration limit on each of the four joints).
+``"nominal"`` (the design fixed, the plant uncertain)
+    the base gains and the fuzzy universes of the nominal arm (:meth:`HydraulicArm.default`),
+    built once per process, and the three controllers run on the perturbed plant with the
+    compiled ``"rk4"`` engine (the 1 kHz sampled loop; its loops are compiled once per
+    plant *structure* when the plant's parameters are inputs of the compiled loops). The
+    question is then which assumption moves the outcome of the controllers as designed,
+    rather than of a design redone on every plant; it is the convention of the robustness
+    sweeps (:mod:`hedgedyn.studies.perturbations`) and the one that fits the budget of a
+    Sobol stage at N = 512 (see ``docs/theory/sensitivity.rst``).
+
+The re-tuning of ``"plant"`` also carries the optimiser's own scatter: Nelder-Mead on the
+tuning cost ends in different local optima for nearby plants (the tuned joint IAEs of two
+plants drawn close together can differ by a factor of 2-3), which the study would report as
+parameter sensitivity. The ANFIS-PID networks are the shipped ones, trained for the nominal
 plant (retraining them per sample would cost a minute each): its ratio measures how far the
 nominal networks carry over, which is stated with the results.
 
 *Method*: Morris elementary effects (SALib ``morris``, ``r`` trajectories on 4 levels) on all
 factors to screen, then Sobol indices (Saltelli's sampling, SALib ``sobol``) on the ``top``
-factors by normalised :math:`\mu^*`, the others held at their nominal values.
+factors by normalised :math:`\mu^*`, the others held at their nominal values. Each Sobol
+index comes with a bootstrap confidence interval (SALib's ``num_resamples`` resamples of the
+``N (k + 2)`` evaluations, normal interval at ``conf_level``: index :math:`\pm` the half-width
+``S1_conf``/``ST_conf``); an index is *resolved* when its interval excludes 0.
+
+*Runs*: the plants are evaluated in batches on every core
+(:func:`hedgedyn.studies.batch.run_batch`; :class:`Runs` says where), and each worker keeps the
+nominal design and the compiled loops for all its plants.
 """
 
 from __future__ import annotations
@@ -32,29 +59,34 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from tqdm import tqdm
 
 from hedgedyn import paper
-from hedgedyn._io import atomic_write, write_text
+from hedgedyn._io import atomic_write, write_json, write_text
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import HedgedynWarning, InputError, MissingDependencyError
 from hedgedyn.hydraulic import ActuatorSet
 from hedgedyn.params import HydraulicParams, load_params
 from hedgedyn.plant import HydraulicArm
-from hedgedyn.simulation import simulate
+from hedgedyn.simulation import ENGINES, simulate
+from hedgedyn.studies.batch import BACKENDS, run_batch
 from hedgedyn.studies.perturbations import scaled_rigid_body
 
 __all__ = [
     "FACTORS",
     "OUTPUTS",
+    "TUNINGS",
     "Factor",
+    "Runs",
     "SensitivityResult",
+    "check_bootstrap",
+    "check_options",
     "evaluate",
     "morris_screening",
     "plant_at",
@@ -125,6 +157,12 @@ FACTORS: tuple[Factor, ...] = (
 #: The link-mass scale range (assumed: +-20 %, the uncertainty of an unstated design).
 MASS_RANGE: tuple[float, float] = (0.8, 1.2)
 
+#: How :func:`evaluate` designs the controllers for a plant (module docstring).
+TUNINGS: tuple[str, ...] = ("plant", "nominal")
+
+#: Engine of :func:`evaluate` per design when none is given.
+DEFAULT_ENGINES: Mapping[str, str] = {"plant": "continuous", "nominal": "rk4"}
+
 #: Outputs, in the order of :func:`evaluate`'s columns.
 OUTPUTS: tuple[str, ...] = (
     *(f"MAE {c} j{j}" for c in paper.CONTROLLERS for j in range(1, 5)),
@@ -187,31 +225,98 @@ def plant_at(
     return HydraulicArm(rb, ActuatorSet.from_params(hp), params=hp)
 
 
+_DESIGNS: dict[str, Any] = {}
+
+
+def _nominal_design(case: str) -> Mapping[str, Any]:
+    """The nominal arm's controllers for ``case``, built once per process."""
+    if case not in _DESIGNS:
+        arm = HydraulicArm.default()
+        tuned = paper.base_gains(case, arm)  # type: ignore[arg-type]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", HedgedynWarning)
+            _DESIGNS[case] = {
+                name: paper.controller(name, arm, case=case, tuned=tuned)  # type: ignore[arg-type]
+                for name in paper.CONTROLLERS
+            }
+    return _DESIGNS[case]
+
+
+def _check_design(tuning: str, engine: str | None) -> str:
+    if tuning not in TUNINGS:
+        raise InputError(f"tuning must be one of {TUNINGS}, got {tuning!r}")
+    engine = DEFAULT_ENGINES[tuning] if engine is None else engine
+    if engine not in ENGINES:
+        raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
+    return engine
+
+
 def evaluate(
     u: Sequence[float],
     factors: Sequence[Factor] = FACTORS,
     *,
     case: str = "top",
     t_final: float = paper.T_FINAL,
+    tuning: str = "plant",
+    engine: str | None = None,
 ) -> NDArray[np.float64]:
     """Table 1's outcome on the plant at quantiles ``u``: the values of :data:`OUTPUTS`.
 
+    Parameters
+    ----------
+    u : sequence of float in [0, 1]
+        One quantile per factor (:func:`plant_at`).
+    factors : sequence of Factor
+    case : {"top", "side"}
+    t_final : float
+        Simulated time per run (s).
+    tuning : {"plant", "nominal"}
+        How the controllers are designed (module docstring): re-tuned on this plant
+        (``"plant"``, the paper's procedure) or those of the nominal arm (``"nominal"``).
+    engine : {"continuous", "sampled", "rk4"}, optional
+        Engine of the three runs; :data:`DEFAULT_ENGINES` of the design by default
+        (``"continuous"`` without JIT for ``"plant"``, ``"rk4"`` compiled for
+        ``"nominal"``).
+
+    Returns
+    -------
+    ndarray, shape (len(OUTPUTS),)
+        MAE per controller and joint (rad), then the ratios ANFIS-PID/PID and FPID/PID.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On an unknown ``tuning`` or ``engine`` (before any run).
+
+    Notes
+    -----
     A failed run (the plant cannot be held, a run leaves physics) gives NaN for its outputs,
-    and the analysis drops that sample with a warning naming it.
+    and the analysis drops that sample with a warning naming it. The design of
+    ``"nominal"`` is kept in a per-process cache, so a batch of plants in one worker builds
+    it once.
     """
+    engine = _check_design(tuning, engine)
     out = np.full(len(OUTPUTS), np.nan)
     try:
         arm = plant_at(u, factors)
-        tuned = paper.base_gains(case, arm, cache=False)
-        ref, x0 = paper.reference(case), paper.initial_state(case, arm)
+        ref, x0 = paper.reference(case), paper.initial_state(case, arm)  # type: ignore[arg-type]
         mae = {}
         with warnings.catch_warnings():
             # the shipped ANFIS-PID networks were trained for the nominal plant (documented)
             warnings.simplefilter("ignore", HedgedynWarning)
+            if tuning == "plant":
+                tuned = paper.base_gains(case, arm, cache=False)  # type: ignore[arg-type]
+                ctrls = {
+                    n: paper.controller(n, arm, case=case, tuned=tuned)  # type: ignore[arg-type]
+                    for n in paper.CONTROLLERS
+                }
+            else:
+                ctrls = dict(_nominal_design(case))
+            # no JIT on the continuous engine: each plant would be compiled anew
+            opts = {"jit": False} if engine == "continuous" else {}
             for name in paper.CONTROLLERS:
-                ctrl = paper.controller(name, arm, case=case, tuned=tuned)
                 res = simulate(
-                    arm, ctrl, ref, t_final=t_final, x0=x0, engine="continuous", jit=False
+                    arm, ctrls[name], ref, t_final=t_final, x0=x0, engine=engine, **opts
                 )
                 mae[name] = res.metrics().mae
     except Exception as exc:  # a failed evaluation is a result (NaN), not the end of the study
@@ -244,14 +349,76 @@ def _problem(factors: Sequence[Factor]) -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True)
+class Runs:
+    """How the plants of a stage are evaluated: where, and with which design.
+
+    Parameters
+    ----------
+    backend : {"inprocess", "process", "dask"}
+        :func:`hedgedyn.studies.batch.run_batch`'s backend (``"inprocess"`` by default).
+    workers : int, optional
+        Processes (default: the CPU count for ``"process"``).
+    batch_size : int, optional
+        Plants per task (default: about four batches per worker, at most 32).
+    scheduler : str, optional
+        A Dask scheduler's address (``backend="dask"``).
+    tuning : {"plant", "nominal"}
+        The design of :func:`evaluate`.
+    engine : str, optional
+        The engine of :func:`evaluate`.
+    progress : bool
+        A progress bar per stage.
+    """
+
+    backend: str = "inprocess"
+    workers: int | None = None
+    batch_size: int | None = None
+    scheduler: str | None = None
+    tuning: str = "plant"
+    engine: str | None = None
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise InputError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        for name in ("workers", "batch_size"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+                raise InputError(f"{name} must be a positive integer or None, got {v!r}")
+        if self.scheduler is not None and self.backend != "dask":
+            raise InputError(f"scheduler={self.scheduler!r} needs backend='dask'")
+        _check_design(self.tuning, self.engine)
+
+
 def _run_all(
     X: NDArray[np.float64],
-    run: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    progress: bool,
+    run: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None,
+    runs: Runs,
     label: str,
+    factors: Sequence[Factor],
+    case: str,
+    t_final: float,
 ) -> NDArray[np.float64]:
-    rows = tqdm(X, desc=label, unit="plant", disable=not progress)
-    return np.array([run(x) for x in rows])
+    function = run or partial(
+        evaluate,
+        factors=tuple(factors),
+        case=case,
+        t_final=t_final,
+        tuning=runs.tuning,
+        engine=runs.engine,
+    )
+    Y = run_batch(
+        function,
+        list(X),
+        backend=runs.backend,
+        workers=runs.workers,
+        batch_size=runs.batch_size,
+        scheduler=runs.scheduler,
+        progress=runs.progress,
+        label=label,
+    )
+    return np.array(Y, dtype=float).reshape(len(X), -1)
 
 
 @dataclass(frozen=True)
@@ -288,6 +455,33 @@ class SensitivityResult:
     ranking_flips: NDArray[np.float64] | None = None
     """Per factor: the fraction of its Morris steps across which "ANFIS-PID < PID on every
     joint" changes truth value (0: moving this factor alone never changes that ranking)."""
+    s1_conf: NDArray[np.float64] | None = None
+    """Half-width of the bootstrap confidence interval of each first-order index (SALib's
+    ``S1_conf``: the interval is ``s1 -+ s1_conf`` at :attr:`conf_level`)."""
+    st_conf: NDArray[np.float64] | None = None
+    """Half-width of the interval of each total index (``ST_conf``)."""
+    conf_level: float = 0.95
+    """Confidence level of the intervals."""
+    num_resamples: int = 0
+    """Bootstrap resamples behind the intervals (0: no Sobol stage)."""
+    sobol_n: int = 0
+    """Saltelli's base sample N of the Sobol stage (``N (k + 2)`` evaluations)."""
+    tuning: str = "plant"
+    """The design of :func:`evaluate` (:data:`TUNINGS`)."""
+
+    @property
+    def s1_resolved(self) -> NDArray[np.bool_] | None:
+        """Whether each first-order index's interval excludes 0 (``s1 - s1_conf > 0``)."""
+        if self.s1 is None or self.s1_conf is None:
+            return None
+        return self.s1 - self.s1_conf > 0
+
+    @property
+    def st_resolved(self) -> NDArray[np.bool_] | None:
+        """Whether each total index's interval excludes 0 (``st - st_conf > 0``)."""
+        if self.st is None or self.st_conf is None:
+            return None
+        return self.st - self.st_conf > 0
 
     @property
     def importance(self) -> NDArray[np.float64]:
@@ -320,19 +514,25 @@ def morris_screening(
     seed: int = 0,
     progress: bool = False,
     run: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    runs: Runs | None = None,
 ) -> tuple[SensitivityResult, NDArray[np.float64], NDArray[np.float64]]:
     """Morris elementary effects of every factor on every output.
 
     Returns the result and the samples ``(X, Y)`` (``r (k + 1)`` plants). ``run`` replaces
-    :func:`evaluate` (tests use an analytic function with known effects).
+    :func:`evaluate` (tests use an analytic function with known effects; it must be picklable
+    by reference for the ``process`` and ``dask`` backends). ``runs`` says where the plants
+    run and with which design (:class:`Runs`; default in this process, ``tuning="plant"``);
+    ``progress`` shows a bar.
     """
     if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 2:
         raise InputError(f"r must be an integer >= 2 (Morris trajectories), got {r!r}")
+    runs = Runs(progress=progress) if runs is None else runs
     morris_sample, morris_analyze, _, _ = _salib()
     problem = _problem(factors)
     X = morris_sample.sample(problem, int(r), num_levels=4, seed=int(seed))
-    evaluate_one = run or (lambda x: evaluate(x, factors, case=case, t_final=t_final))
-    Y = _run_all(X, evaluate_one, progress, "Morris")
+    if progress and not runs.progress:
+        runs = replace(runs, progress=True)
+    Y = _run_all(X, run, runs, "Morris", factors, case, t_final)
     keep = np.all(np.isfinite(Y), axis=1)
     k = len(factors)
     # Morris needs whole trajectories: drop a trajectory with any failed point
@@ -364,6 +564,7 @@ def morris_screening(
         n_failed=int(np.sum(~keep)),
         output_mean=np.nanmean(np.abs(Y), axis=0),
         ranking_flips=flips,
+        tuning=runs.tuning,
     )
     return result, X, Y
 
@@ -398,12 +599,27 @@ def sobol_indices(
     seed: int = 0,
     progress: bool = False,
     run: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    runs: Runs | None = None,
+    num_resamples: int = 100,
+    conf_level: float = 0.95,
 ) -> SensitivityResult:
     """Sobol first-order and total indices of the ``top`` factors of a Morris screening.
 
     The other factors are held at quantile 0.5 of their ranges (in the middle of what the
     sources support). ``n`` is Saltelli's base sample (``n (top + 2)`` evaluations; a power of
-    2).
+    2). ``run``, ``runs`` and ``progress`` as in :func:`morris_screening`.
+
+    Each index carries a bootstrap confidence interval (SALib ``sobol.analyze``: the
+    ``n (top + 2)`` outputs resampled ``num_resamples`` times, the interval index
+    :math:`\\pm z_{(1 + c)/2}` times the resamples' standard deviation at confidence level
+    ``conf_level`` = c); :attr:`SensitivityResult.s1_resolved` and ``st_resolved`` say which
+    intervals exclude 0.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        If ``n`` is not a power of 2 >= 2, ``top`` is not in 1..len(factors),
+        ``num_resamples`` is not an integer >= 2 or ``conf_level`` is not in (0, 1).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
         raise InputError(f"n must be a power of 2 >= 2 (Saltelli base sample), got {n!r}")
@@ -413,6 +629,10 @@ def sobol_indices(
         or not 1 <= top <= len(factors)
     ):
         raise InputError(f"top must be an integer in 1..{len(factors)}, got {top!r}")
+    check_bootstrap(num_resamples, conf_level)
+    runs = Runs(progress=progress) if runs is None else runs
+    if progress and not runs.progress:
+        runs = replace(runs, progress=True)
     _, _, sobol_sample, sobol_analyze = _salib()
     order = np.argsort(-screening.importance)[: int(top)]
     chosen = [factors[i] for i in sorted(order)]
@@ -425,18 +645,23 @@ def sobol_indices(
         u[idx] = x
         return u
 
-    evaluate_one = run or (lambda u: evaluate(u, factors, case=case, t_final=t_final))
-    Y = _run_all(np.array([full(x) for x in Xs]), evaluate_one, progress, "Sobol")
+    Y = _run_all(np.array([full(x) for x in Xs]), run, runs, "Sobol", factors, case, t_final)
     ok = np.all(np.isfinite(Y), axis=1)
     if not np.all(ok):
         # Saltelli's estimators need every row: fill a failed one by the column median
         Y = np.where(ok[:, None], Y, np.nanmedian(Y, axis=0))
-    s1 = np.empty((len(chosen), Y.shape[1]))
-    st = np.empty((len(chosen), Y.shape[1]))
+    s1, st, s1c, stc = (np.empty((len(chosen), Y.shape[1])) for _ in range(4))
     for o in range(Y.shape[1]):
-        res = sobol_analyze.analyze(problem, Y[:, o], calc_second_order=False, seed=int(seed))
-        s1[:, o] = res["S1"]
-        st[:, o] = res["ST"]
+        res = sobol_analyze.analyze(
+            problem,
+            Y[:, o],
+            calc_second_order=False,
+            num_resamples=int(num_resamples),
+            conf_level=float(conf_level),
+            seed=int(seed),
+        )
+        s1[:, o], st[:, o] = res["S1"], res["ST"]
+        s1c[:, o], stc[:, o] = res["S1_conf"], res["ST_conf"]
     kept, beats = _ranking(Y)
     total = screening.n_evaluations + Y.shape[0]
     return SensitivityResult(
@@ -454,9 +679,75 @@ def sobol_indices(
         sobol_factors=tuple(f.name for f in chosen),
         s1=s1,
         st=st,
+        s1_conf=s1c,
+        st_conf=stc,
+        conf_level=float(conf_level),
+        num_resamples=int(num_resamples),
+        sobol_n=int(n),
+        tuning=runs.tuning,
         n_evaluations=total,
         n_failed=screening.n_failed + int(np.sum(~ok)),
     )
+
+
+def check_bootstrap(num_resamples: object, conf_level: object) -> None:
+    """Check the bootstrap's settings of :func:`sobol_indices` (before any run).
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        If ``num_resamples`` is not an integer >= 2 or ``conf_level`` not a number in (0, 1).
+    """
+    if (
+        isinstance(num_resamples, bool)
+        or not isinstance(num_resamples, (int, np.integer))
+        or num_resamples < 2
+    ):
+        raise InputError(
+            f"num_resamples must be an integer >= 2 (bootstrap resamples), got {num_resamples!r}"
+        )
+    if (
+        isinstance(conf_level, bool)
+        or not isinstance(conf_level, (int, float, np.floating))
+        or not 0.0 < float(conf_level) < 1.0
+    ):
+        raise InputError(f"conf_level must be a number in (0, 1), got {conf_level!r}")
+
+
+def check_options(
+    morris_r: object, sobol_n: object, top: object, factors: Sequence[Factor] = FACTORS
+) -> int:
+    """Check a study's sizes before anything runs; return its number of plant evaluations.
+
+    ``sobol_n = 0`` means no Sobol stage. The count is ``r (k + 1)`` Morris plants plus
+    ``N (top + 2)`` Saltelli plants (``calc_second_order=False``).
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        If ``morris_r`` is not an integer >= 2, ``sobol_n`` neither 0 nor a power of 2 >= 2,
+        or ``top`` not an integer in 1..len(factors).
+    """
+    if isinstance(morris_r, bool) or not isinstance(morris_r, (int, np.integer)) or morris_r < 2:
+        raise InputError(f"r must be an integer >= 2 (Morris trajectories), got {morris_r!r}")
+    bad_n = (
+        isinstance(sobol_n, bool)
+        or not isinstance(sobol_n, (int, np.integer))
+        or (sobol_n != 0 and (sobol_n < 2 or sobol_n & (sobol_n - 1)))
+    )
+    if bad_n:
+        raise InputError(
+            f"n must be 0 (no Sobol stage) or a power of 2 >= 2 (Saltelli base sample), "
+            f"got {sobol_n!r}"
+        )
+    if (
+        isinstance(top, bool)
+        or not isinstance(top, (int, np.integer))
+        or not 1 <= top <= len(factors)
+    ):
+        raise InputError(f"top must be an integer in 1..{len(factors)}, got {top!r}")
+    k = len(factors)
+    return int(morris_r) * (k + 1) + int(sobol_n) * (int(top) + 2)
 
 
 def format_report(result: SensitivityResult) -> str:
@@ -484,20 +775,61 @@ def format_report(result: SensitivityResult) -> str:
             f"max mu* on a ratio {ratio_mu:.3g}{flip})"
         )
     if result.s1 is not None and result.st is not None:
-        lines += [
-            "",
-            "Sobol indices (S1 / ST), on the ratios (Saltelli's estimators; with a small base",
-            "sample they scatter, even below 0 or above 1: only large, consistent values count):",
-        ]
-        for o, name in enumerate(result.outputs):
-            if "/" not in name:
-                continue
-            cells = ", ".join(
-                f"{f} {result.s1[i, o]:.2f}/{result.st[i, o]:.2f}"
-                for i, f in enumerate(result.sobol_factors)
-            )
-            lines.append(f"  {name:>18}: {cells}")
+        lines += ["", *_sobol_lines(result)]
     return "\n".join(lines)
+
+
+#: Below this base sample the report warns that the bootstrap intervals are not reliable.
+_SMALL_N = 128
+
+
+def _pm(value: float, half: float | None, resolved: bool | None) -> str:
+    if half is None:
+        return f"{value:5.2f}"
+    return f"{value:5.2f} +- {half:4.2f}{'*' if resolved else ' '}"
+
+
+def _sobol_lines(result: SensitivityResult) -> list[str]:
+    """The Sobol stage as text: per ratio output, each factor's S1 and ST with intervals."""
+    if result.s1 is None or result.st is None:
+        return []
+    conf = result.s1_conf is not None and result.st_conf is not None
+    r1, rt = result.s1_resolved, result.st_resolved
+    ratio = [o for o, name in enumerate(result.outputs) if "/" in name]
+    cols = ratio or list(range(len(result.outputs)))
+    lines = [
+        f"Sobol indices (Saltelli, N = {result.sobol_n}, {len(result.sobol_factors)} factors, "
+        f"design '{result.tuning}'), first order S1 and total ST"
+    ]
+    if conf:
+        n1, nt = int(np.sum(r1[:, cols])), int(np.sum(rt[:, cols]))
+        size = len(result.sobol_factors) * len(cols)
+        lines += [
+            f"with {100 * result.conf_level:.0f} % bootstrap intervals ({result.num_resamples} "
+            "resamples): index +- half-width; * = resolved (the interval excludes 0).",
+            f"Resolved on the outputs below: {n1} of {size} first-order and {nt} of {size} "
+            "total indices. An unresolved index is not shown to be non-zero; an interval",
+            "wider than its index leaves even its size open.",
+        ]
+        if result.sobol_n < _SMALL_N:
+            lines.append(
+                f"N = {result.sobol_n} is too small for these intervals to mean much (the "
+                f"bootstrap's normal interval needs N >= {_SMALL_N} or so; indices outside "
+                "[0, 1] are the estimator's scatter)."
+            )
+    else:
+        lines.append("(no confidence intervals)")
+    for o in cols:
+        lines.append(f"  {result.outputs[o]}:")
+        for i in np.argsort(-result.st[:, o]):
+            c1 = None if not conf else float(result.s1_conf[i, o])  # type: ignore[index]
+            ct = None if not conf else float(result.st_conf[i, o])  # type: ignore[index]
+            lines.append(
+                f"    {result.sobol_factors[i]:>20}: S1 "
+                f"{_pm(result.s1[i, o], c1, None if r1 is None else bool(r1[i, o]))}  ST "
+                f"{_pm(result.st[i, o], ct, None if rt is None else bool(rt[i, o]))}"
+            )
+    return lines
 
 
 def tornado_figure(result: SensitivityResult, *, output: str | None = None) -> Any:
@@ -529,8 +861,9 @@ def tornado_figure(result: SensitivityResult, *, output: str | None = None) -> A
 
 
 def write_report(result: SensitivityResult, out_dir: str | Path) -> list[Path]:
-    """Write ``sensitivity.txt``, ``morris.csv`` (and ``sobol.csv``) and the tornado figure
-    (PNG and SVG) into ``out_dir``; every file atomically."""
+    """Write ``sensitivity.txt``, ``morris.csv`` (and ``sobol.csv``, with the intervals'
+    half-widths and which indices are resolved), ``sensitivity.json`` (:func:`summary`) and
+    the tornado figure (PNG and SVG) into ``out_dir``; every file atomically."""
     d = Path(out_dir)
     paths = [write_text(d / "sensitivity.txt", format_report(result) + "\n")]
     rows = ["factor,output,mu_star,sigma,output_std"]
@@ -541,11 +874,20 @@ def write_report(result: SensitivityResult, out_dir: str | Path) -> list[Path]:
                 f"{result.output_std[o]:.6g}"
             )
     paths.append(write_text(d / "morris.csv", "\n".join(rows) + "\n"))
+    paths.append(write_json(d / "sensitivity.json", summary(result)))
     if result.s1 is not None and result.st is not None:
-        rows = ["factor,output,S1,ST"]
+        rows = ["factor,output,S1,S1_conf,ST,ST_conf,S1_resolved,ST_resolved"]
+        nan = np.full_like(result.s1, np.nan)
+        c1 = nan if result.s1_conf is None else result.s1_conf
+        ct = nan if result.st_conf is None else result.st_conf
+        r1 = result.s1 - c1 > 0
+        rt = result.st - ct > 0
         for i, f in enumerate(result.sobol_factors):
             for o, name in enumerate(result.outputs):
-                rows.append(f"{f},{name},{result.s1[i, o]:.4f},{result.st[i, o]:.4f}")
+                rows.append(
+                    f"{f},{name},{result.s1[i, o]:.4f},{c1[i, o]:.4f},{result.st[i, o]:.4f},"
+                    f"{ct[i, o]:.4f},{bool(r1[i, o])},{bool(rt[i, o])}"
+                )
         paths.append(write_text(d / "sobol.csv", "\n".join(rows) + "\n"))
     fig = tornado_figure(result)
     for ext in ("png", "svg"):
@@ -556,14 +898,48 @@ def write_report(result: SensitivityResult, out_dir: str | Path) -> list[Path]:
 
 
 def summary(result: SensitivityResult) -> Mapping[str, Any]:
-    """The result as a JSON-ready dict."""
-    return {
+    """The result as a JSON-ready dict (NaN as None).
+
+    Keys: the Morris ``factors`` and their ``importance``, the ranking fractions, the sizes,
+    and for a Sobol stage ``sobol`` with ``factors``, ``outputs``, ``N``, ``conf_level``,
+    ``num_resamples`` and per index (factor x output) ``S1``, ``S1_conf``, ``ST``,
+    ``ST_conf``, ``S1_resolved``, ``ST_resolved``.
+    """
+
+    def listed(a: Any) -> Any:
+        # NaN (a failed output, an undefined flip share) is null in strict JSON
+        if a is None:
+            return None
+        values = np.asarray(a).tolist() if isinstance(a, np.ndarray) else a
+        if isinstance(values, list):
+            return [listed(v) for v in values]
+        if isinstance(values, float) and not math.isfinite(values):
+            return None
+        return values
+
+    out: dict[str, Any] = {
         "factors": list(result.factors),
-        "importance": result.importance.tolist(),
-        "ranking_kept": result.ranking_kept,
-        "ranking_flips": None if result.ranking_flips is None else result.ranking_flips.tolist(),
-        "anfis_beats_pid": result.anfis_beats_pid,
+        "importance": listed(result.importance),
+        "ranking_kept": listed(result.ranking_kept),
+        "ranking_flips": listed(result.ranking_flips),
+        "anfis_beats_pid": listed(result.anfis_beats_pid),
         "sobol_factors": list(result.sobol_factors),
         "n_evaluations": result.n_evaluations,
         "n_failed": result.n_failed,
+        "tuning": result.tuning,
     }
+    if result.s1 is not None and result.st is not None:
+        out["sobol"] = {
+            "factors": list(result.sobol_factors),
+            "outputs": list(result.outputs),
+            "N": result.sobol_n,
+            "conf_level": result.conf_level,
+            "num_resamples": result.num_resamples,
+            "S1": listed(result.s1),
+            "S1_conf": listed(result.s1_conf),
+            "ST": listed(result.st),
+            "ST_conf": listed(result.st_conf),
+            "S1_resolved": listed(result.s1_resolved),
+            "ST_resolved": listed(result.st_resolved),
+        }
+    return out
