@@ -315,23 +315,50 @@ def _robustness(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------- sensitivity
 def _sensitivity(args: argparse.Namespace) -> int:
-    out = Path(args.out_dir)
+    # every argument is checked before the first plant runs
+    n_plants = sensitivity.check_options(args.morris_r, args.sobol_samples, args.top)
+    sensitivity.check_bootstrap(args.num_resamples, args.conf_level)
+    if not (args.t_final > 0 and args.t_final < float("inf")):
+        raise InputError(f"--t-final must be a positive time in s, got {args.t_final}")
+    if args.workers is not None and args.backend == "inprocess":
+        raise InputError(
+            f"--workers {args.workers} needs --backend process or dask (the 'inprocess' "
+            "backend runs in this process)"
+        )
+    runs = sensitivity.Runs(
+        backend=args.backend,
+        workers=args.workers,
+        batch_size=args.batch_size,
+        scheduler=args.scheduler,
+        tuning=args.tuning,
+        engine=args.engine,
+        progress=not args.no_progress,
+    )
+    out = check_output_dir(args.out_dir, what="--out-dir folder")
     check_output_path(out / "sensitivity.txt", what="--out-dir")
+    print(
+        f"{n_plants} plant evaluations (design '{args.tuning}', backend {args.backend})",
+        file=sys.stderr,
+    )
+    t0 = time.perf_counter()
     screening, _, _ = sensitivity.morris_screening(
-        args.morris_r, case=args.case, t_final=args.t_final, seed=args.seed, progress=True
+        args.morris_r, case=args.case, t_final=args.t_final, seed=args.seed, runs=runs
     )
     result = screening
-    if args.sobol_n > 0:
+    if args.sobol_samples > 0:
         result = sensitivity.sobol_indices(
             screening,
-            args.sobol_n,
+            args.sobol_samples,
             top=args.top,
             case=args.case,
             t_final=args.t_final,
             seed=args.seed,
-            progress=True,
+            runs=runs,
+            num_resamples=args.num_resamples,
+            conf_level=args.conf_level,
         )
     print(sensitivity.format_report(result))
+    print(f"{result.n_evaluations} plants in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     for path in sensitivity.write_report(result, out):
         print(f"wrote {path}")
     return 0
@@ -509,12 +536,59 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", choices=CASES, default="top", help="trimming case")
     p.add_argument("--morris-r", type=int, default=6, help="Morris trajectories")
     p.add_argument(
-        "--sobol-n", type=int, default=16, help="Saltelli base sample (power of 2; 0: no Sobol)"
+        "--sobol-samples",
+        "--sobol-n",
+        dest="sobol_samples",
+        type=int,
+        default=16,
+        help="Saltelli base sample N (power of 2; 0: no Sobol stage); N (top + 2) plants",
     )
-    p.add_argument("--top", type=int, default=3, help="factors kept for the Sobol stage")
+    p.add_argument(
+        "--top",
+        type=int,
+        default=3,
+        help=f"Sobol factors, by Morris importance (at most {len(sensitivity.FACTORS)})",
+    )
+    p.add_argument(
+        "--tuning",
+        choices=sensitivity.TUNINGS,
+        default="plant",
+        help="controllers re-tuned on each plant (the paper's procedure) or the nominal design",
+    )
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default=None,
+        help="engine of the runs (default: continuous for --tuning plant, rk4 for nominal)",
+    )
+    p.add_argument(
+        "--num-resamples", type=int, default=100, help="bootstrap resamples of the intervals"
+    )
+    p.add_argument(
+        "--conf-level", type=float, default=0.95, help="confidence level of the intervals"
+    )
     p.add_argument("--t-final", type=float, default=T_FINAL, help="simulated time per run (s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampling")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="process",
+        help="where the plants run: this process, a process pool, or Dask",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: the CPU count)"
+    )
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="plants per task (default: about four batches per worker, at most 32)",
+    )
+    p.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)"
+    )
     p.add_argument("--out-dir", default="sensitivity", help="directory of the report")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_sensitivity)
 
     d = TrainSettings()

@@ -585,3 +585,62 @@ def test_item15_timeseries_is_the_runs_tidy_frames(tmp_path, capsys, arm, tuned)
     wide = q.pivot(index="t", columns="joint", values="value")
     np.testing.assert_allclose(wide.index, truth.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(wide.to_numpy(), truth.x[:, :4], rtol=0, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------- issue 20, item 3
+def _linear_study(u):
+    # a stand-in for sensitivity.evaluate with known indices: y = 4 u1 + 2 u2 in every column
+    from hedgedyn.studies import sensitivity
+
+    return np.full(len(sensitivity.OUTPUTS), 4.0 * u[0] + 2.0 * u[1])
+
+
+def test_sensitivity_writes_the_report_with_intervals(tmp_path, capsys, monkeypatch) -> None:
+    from hedgedyn.studies import sensitivity
+
+    monkeypatch.setattr(sensitivity, "evaluate", lambda u, **kw: _linear_study(u))
+    argv = ["sensitivity", "--morris-r", "2", "--sobol-samples", "64", "--top", "3"]
+    argv += ["--backend", "inprocess", "--num-resamples", "20", "--conf-level", "0.9"]
+    assert main([*argv, "--out-dir", str(tmp_path / "s"), "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert "90 % bootstrap intervals (20 resamples)" in out.out
+    assert "346 plant evaluations" in out.err  # 2 (12 + 1) Morris + 64 (3 + 2) Saltelli
+    data = _strict((tmp_path / "s" / "sensitivity.json").read_text())
+    assert data["sobol"]["N"] == 64 and data["sobol"]["conf_level"] == 0.9
+    # u1 and u2 move y, the third factor of the Sobol stage does not: resolved, resolved, not
+    sob = data["sobol"]
+    resolved = {f: r[0] for f, r in zip(sob["factors"], sob["S1_resolved"], strict=True)}
+    names = [f.name for f in sensitivity.FACTORS]
+    assert resolved[names[0]] and resolved[names[1]]
+    assert not any(v for k, v in resolved.items() if k not in names[:2])
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--sobol-samples", "500"], "power of 2"),
+        (["--top", "13"], "top must be"),
+        (["--morris-r", "1"], "r must be"),
+        (["--conf-level", "1.5"], "conf_level"),
+        (["--num-resamples", "1"], "num_resamples"),
+        (["--workers", "0"], "workers"),
+        (["--workers", "2", "--backend", "inprocess"], "needs --backend process or dask"),
+        (["--batch-size", "0"], "batch_size"),
+        (["--scheduler", "tcp://h:1"], "needs backend='dask'"),
+        (["--t-final", "-1"], "--t-final"),
+    ],
+)
+def test_sensitivity_checks_its_arguments_before_running(
+    extra, match, tmp_path, capsys, monkeypatch
+) -> None:
+    from hedgedyn.studies import sensitivity
+
+    def reached(*args, **kwargs):
+        raise AssertionError("a plant was evaluated before the arguments were checked")
+
+    monkeypatch.setattr(sensitivity, "evaluate", reached)
+    monkeypatch.setattr(sensitivity, "morris_screening", reached)
+    argv = ["sensitivity", "--out-dir", str(tmp_path / "s"), "--no-progress", *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hedgedyn: error:") and match in err
