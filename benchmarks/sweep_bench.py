@@ -1,6 +1,8 @@
-"""Sweep throughput of the three backends of hedgedyn.studies.sweep, and their overhead per run.
+"""Sweep throughput of the three backends of hedgedyn.studies.sweep, and their overhead per run;
+batched throughput on 2 cores against 1 (hedgedyn.studies.batch).
 
     python benchmarks/sweep_bench.py [--t-final 0.5] [--samples 3] [--workers 2]
+    python benchmarks/sweep_bench.py --scaling [--rows 240] [--scaling-t-final 10]
 
 A short horizon (0.5 s of simulated time per run by default, not the paper's 10 s) keeps the
 whole benchmark to a few minutes on 2 cores; the per-run simulation cost scales about linearly
@@ -19,6 +21,16 @@ processes, 1 thread each):
 
 The tables of the three backends are checked to be identical before any time is reported.
 Nothing here is asserted about speed (timings vary with the machine's load).
+
+``--scaling`` measures instead the batched throughput of :func:`hedgedyn.studies.batch.run_batch`
+on 1 worker and on ``--workers`` workers, one after the other in the same run (so the ratio
+holds the machine's load of that moment): ``--rows`` sweep runs of ``--scaling-t-final`` s
+(PID and FPID under step disturbances on the nominal arm, the ``"rk4"`` engine, whose loops
+are compiled once and loaded by every worker from the disk cache). Reported per pool size:
+the wall time including the pool's start (imports, tuning, loading the loops in each worker)
+and the *steady* throughput, rows per second from the moment every worker has returned its
+first batch to the end. The issue's target is a steady ratio >= 1.7 on 2 cores. The rows of
+both pools are checked to be identical before any time is reported.
 """
 
 from __future__ import annotations
@@ -33,12 +45,75 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from hedgedyn.studies import sweep  # noqa: E402
+from hedgedyn.studies import batch, sweep  # noqa: E402
 
 
 def null_runner(spec: sweep.RunSpec) -> dict:
     """A runner that simulates nothing: measures the backends' dispatch cost."""
     return {"run_id": spec.run_id, **spec.inputs(), "success": True, "error": ""}
+
+
+def pid_and_row(spec: sweep.RunSpec) -> tuple[int, dict]:
+    """The run's row and the worker's process id (to find each worker's first batch)."""
+    return os.getpid(), sweep.run_one(spec)
+
+
+def _scaling_pass(specs, workers, batch_size):
+    """Batched rows on a pool of ``workers``: (wall, steady rows/s, rows in row order)."""
+    t0 = time.perf_counter()
+    first: dict[int, float] = {}
+    done: list[tuple[float, int]] = []  # (time, rows) per finished batch after the first
+    rows: list = [None] * len(specs)
+    finished_batch: dict[int, int] = {}
+    for i, (pid, row) in batch.iter_batches(
+        pid_and_row, specs, backend="process", workers=workers, batch_size=batch_size
+    ):
+        rows[i] = row
+        now = time.perf_counter() - t0
+        start = i - i % batch_size
+        finished_batch[start] = finished_batch.get(start, 0) + 1
+        if finished_batch[start] == min(batch_size, len(specs) - start):  # batch complete
+            if pid not in first:
+                first[pid] = now
+            else:
+                done.append((now, finished_batch[start]))
+    wall = time.perf_counter() - t0
+    if len(first) < workers:
+        raise SystemExit(f"only {len(first)} of {workers} workers got a batch: use more --rows")
+    t_warm = max(first.values())
+    steady = [n for t, n in done if t > t_warm]
+    rate = sum(steady) / (wall - t_warm) if wall > t_warm and steady else float("nan")
+    return wall, rate, rows
+
+
+def scaling(args: argparse.Namespace) -> None:
+    n_scen = max(1, args.rows // 2)
+    specs = sweep.plan_sweep(
+        ["PID", "FPID"], ["step"], n_scen, seed=0, t_final=args.scaling_t_final
+    )
+    bs = args.batch_size or batch.default_batch_size(len(specs), args.workers)
+    print(
+        f"{len(specs)} runs of {args.scaling_t_final:g} s (PID, FPID; step disturbances, "
+        f"nominal arm, rk4), batches of {bs}; cpu_count {os.cpu_count()}"
+    )
+    results = {}
+    for w in (1, args.workers):
+        wall, rate, rows = _scaling_pass(specs, w, bs)
+        bad = [r["error"] for r in rows if not r["success"]]
+        if bad:
+            raise SystemExit(f"{len(bad)} runs failed, e.g. {bad[0]}")
+        results[w] = (wall, rate, rows)
+    if results[1][2] != results[args.workers][2]:
+        raise SystemExit("the rows of the two pools differ")
+    print("rows identical on both pools: yes\n")
+    print(f"{'workers':>7} {'wall s':>8} {'runs/s (wall)':>14} {'steady runs/s':>14}")
+    for w, (wall, rate, _) in results.items():
+        print(f"{w:>7} {wall:8.1f} {len(specs) / wall:14.2f} {rate:14.2f}")
+    (w1, r1, _), (wn, rn, _) = results[1], results[args.workers]
+    print(
+        f"\nratio {args.workers} workers / 1: steady {rn / r1:.2f}x, wall {w1 / wn:.2f}x "
+        "(target: steady >= 1.7x on 2 cores)"
+    )
 
 
 def _time_sweep(specs, backend, workers, runner=sweep.run_one):
@@ -60,7 +135,14 @@ def main() -> None:
     ap.add_argument("--t-final", type=float, default=0.5, help="simulated s per run")
     ap.add_argument("--samples", type=int, default=3, help="samples per family")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scaling", action="store_true", help="batched throughput, N vs 1 worker")
+    ap.add_argument("--rows", type=int, default=240, help="runs of the --scaling measurement")
+    ap.add_argument("--scaling-t-final", type=float, default=10.0, help="s per --scaling run")
+    ap.add_argument("--batch-size", type=int, default=None, help="rows per batch (--scaling)")
     args = ap.parse_args()
+    if args.scaling:
+        scaling(args)
+        return
 
     specs = sweep.plan_sweep(
         ["PID", "FPID"],
