@@ -269,10 +269,13 @@ def _run_sweep(args: argparse.Namespace, out: str | Path) -> Any:
         scheduler=args.scheduler,
         retry_failed=args.retry_failed,
         progress=not args.no_progress,
+        batch_size=args.batch_size,
     )
 
 
 def _check_workers(args: argparse.Namespace) -> None:
+    if args.batch_size is not None and args.batch_size < 1:
+        raise InputError(f"--batch-size must be a positive number of runs, got {args.batch_size}")
     if args.workers is not None and (args.workers < 1 or args.backend == "inprocess"):
         raise InputError(
             f"--workers {args.workers} needs --backend process or dask with a positive count "
@@ -394,6 +397,12 @@ def _add_sweep_arguments(parser: argparse.ArgumentParser, *, with_out: bool = Tr
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: the CPU count)"
+    )
+    parser.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="runs per task of the pool or cluster (default: about four batches per worker)",
     )
     parser.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster)"
