@@ -22,9 +22,9 @@ by the project). Coulomb friction is capped at the static friction it may not ex
     IAE design), the fuzzy universes sized from its PID run, then PID, FPID and ANFIS-PID on
     the ``"continuous"`` engine without JIT (the fuzzy universes' quantisation factors are
     constants of the FPID's and ANFIS-PID's CasADi schedules, so a compiled loop would be
-    compiled again for every plant). Measured on the project's 2-core machine: about 1.5-2.5
-    core-seconds per plant, of which the tuning alone is 0.5-1.0 s (1,300-2,900 evaluations of
-    the tuning cost, Nelder-Mead to its iteration limit on each of the four joints).
+    compiled again for every plant). Measured on the project's 2-core machine: 1.6-3.9
+    core-seconds per plant (mean 3.1), of which the tuning alone is 0.5-1.0 s (1,300-2,900
+    evaluations of the tuning cost, Nelder-Mead to its iteration limit on each joint).
 ``"nominal"`` (the design fixed, the plant uncertain)
     the base gains and the fuzzy universes of the nominal arm (:meth:`HydraulicArm.default`),
     built once per process, and the three controllers run on the perturbed plant with the
@@ -79,6 +79,7 @@ from hedgedyn.studies.batch import BACKENDS, run_batch
 from hedgedyn.studies.perturbations import scaled_rigid_body
 
 __all__ = [
+    "DEFAULT_ENGINES",
     "FACTORS",
     "OUTPUTS",
     "TUNINGS",
@@ -91,6 +92,7 @@ __all__ = [
     "morris_screening",
     "plant_at",
     "sobol_indices",
+    "summary",
     "tornado_figure",
     "write_report",
 ]
@@ -218,11 +220,20 @@ def plant_at(
         sv = values.get(s, hp.value(s))
         if cv > sv:
             values[c] = sv
-    hp = hp.with_values(values)
+    return _arm(hp.with_values(values), mass_scale)
+
+
+def _arm(params: HydraulicParams, mass_scale: float) -> HydraulicArm:
+    """The arm with hydraulic parameters ``params`` and link masses x ``mass_scale``.
+
+    The one place a study's plant is built: a new :class:`HydraulicArm` from the URDF today;
+    once plants of one structure share their compiled loops (issue 20, item 1) this is the
+    nominal arm's ``with_parameters`` of the same values.
+    """
     rb = RigidBodyModel.from_urdf()
     if mass_scale != 1.0:
         rb = scaled_rigid_body(rb, mass_scale)
-    return HydraulicArm(rb, ActuatorSet.from_params(hp), params=hp)
+    return HydraulicArm(rb, ActuatorSet.from_params(params), params=params)
 
 
 _DESIGNS: dict[str, Any] = {}
