@@ -53,28 +53,35 @@ def null_runner(spec: sweep.RunSpec) -> dict:
     return {"run_id": spec.run_id, **spec.inputs(), "success": True, "error": ""}
 
 
-def pid_and_row(spec: sweep.RunSpec) -> tuple[int, dict]:
-    """The run's row and the worker's process id (to find each worker's first batch)."""
-    return os.getpid(), sweep.run_one(spec)
+def pid_and_row(spec: sweep.RunSpec) -> tuple[int, float, dict]:
+    """The worker's process id (to find each worker's first batch), its CPU time after the
+    run, and the run's row."""
+    row = sweep.run_one(spec)
+    return os.getpid(), time.process_time(), row
 
 
 def _scaling_pass(specs, workers, batch_size):
-    """Batched rows on a pool of ``workers``: (wall, steady rows/s, rows in row order)."""
+    """Batched rows on a pool of ``workers``: (wall, steady rows/s, cores the workers got
+    in the steady window, rows in row order)."""
     t0 = time.perf_counter()
     first: dict[int, float] = {}
+    cpu_first: dict[int, float] = {}
+    cpu_last: dict[int, float] = {}
     done: list[tuple[float, int]] = []  # (time, rows) per finished batch after the first
     rows: list = [None] * len(specs)
     finished_batch: dict[int, int] = {}
-    for i, (pid, row) in batch.iter_batches(
+    for i, (pid, cpu, row) in batch.iter_batches(
         pid_and_row, specs, backend="process", workers=workers, batch_size=batch_size
     ):
         rows[i] = row
+        cpu_last[pid] = max(cpu_last.get(pid, 0.0), cpu)
         now = time.perf_counter() - t0
         start = i - i % batch_size
         finished_batch[start] = finished_batch.get(start, 0) + 1
         if finished_batch[start] == min(batch_size, len(specs) - start):  # batch complete
             if pid not in first:
                 first[pid] = now
+                cpu_first[pid] = cpu_last[pid]
             else:
                 done.append((now, finished_batch[start]))
     wall = time.perf_counter() - t0
@@ -83,7 +90,10 @@ def _scaling_pass(specs, workers, batch_size):
     t_warm = max(first.values())
     steady = [n for t, n in done if t > t_warm]
     rate = sum(steady) / (wall - t_warm) if wall > t_warm and steady else float("nan")
-    return wall, rate, rows
+    # CPU the workers spent after their first batch, over the steady window: how many cores
+    # the machine gave them (other jobs on a shared machine take the rest)
+    cores = sum(cpu_last[p] - cpu_first[p] for p in first) / max(wall - t_warm, 1e-9)
+    return wall, rate, cores, rows
 
 
 def scaling(args: argparse.Namespace) -> None:
@@ -98,21 +108,29 @@ def scaling(args: argparse.Namespace) -> None:
     )
     results = {}
     for w in (1, args.workers):
-        wall, rate, rows = _scaling_pass(specs, w, bs)
+        wall, rate, cores, rows = _scaling_pass(specs, w, bs)
         bad = [r["error"] for r in rows if not r["success"]]
         if bad:
             raise SystemExit(f"{len(bad)} runs failed, e.g. {bad[0]}")
-        results[w] = (wall, rate, rows)
-    if results[1][2] != results[args.workers][2]:
+        results[w] = (wall, rate, cores, rows)
+    if results[1][3] != results[args.workers][3]:
         raise SystemExit("the rows of the two pools differ")
     print("rows identical on both pools: yes\n")
-    print(f"{'workers':>7} {'wall s':>8} {'runs/s (wall)':>14} {'steady runs/s':>14}")
-    for w, (wall, rate, _) in results.items():
-        print(f"{w:>7} {wall:8.1f} {len(specs) / wall:14.2f} {rate:14.2f}")
-    (w1, r1, _), (wn, rn, _) = results[1], results[args.workers]
+    print(
+        f"{'workers':>7} {'wall s':>8} {'runs/s (wall)':>14} {'steady runs/s':>14} "
+        f"{'cores used':>11} {'runs/core-s':>12}"
+    )
+    for w, (wall, rate, cores, _) in results.items():
+        print(
+            f"{w:>7} {wall:8.1f} {len(specs) / wall:14.2f} {rate:14.2f} {cores:11.2f} "
+            f"{rate / cores:12.2f}"
+        )
+    (w1, r1, c1, _), (wn, rn, cn, _) = results[1], results[args.workers]
     print(
         f"\nratio {args.workers} workers / 1: steady {rn / r1:.2f}x, wall {w1 / wn:.2f}x "
-        "(target: steady >= 1.7x on 2 cores)"
+        "(target: steady >= 1.7x on 2 cores); the workers got "
+        f"{c1:.2f} and {cn:.2f} cores (load {os.getloadavg()[0]:.1f}): per core-second "
+        f"{(rn / cn) / (r1 / c1):.2f}x"
     )
 
 
