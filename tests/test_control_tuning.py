@@ -19,11 +19,8 @@ from hedgedyn.control.tuning import (
     tune_pid_gains,
     without_friction,
 )
-from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import TuningError
-from hedgedyn.hydraulic import ActuatorSet
 from hedgedyn.paper import reference
-from hedgedyn.plant import HydraulicArm
 
 DT = 1e-3
 
@@ -142,36 +139,3 @@ def test_infeasible_bound_raises(arm) -> None:
     with raises(TuningError, match="no proportional gain"):
         tune_pid_gains(arm, reference("top"), ms_max=1.0 + 1e-6)
 
-
-def test_warm_start_gives_a_locally_optimal_design_within_the_bound(arm, tuned) -> None:
-    # A plant with 3x the internal leakage and 0.7x the bulk modulus, tuned from the nominal
-    # optimum (the sensitivity study's use): the result must meet the same definition as a
-    # cold start -- M_s within the bound and no +-10 % change of one gain that keeps the bound
-    # lowers the IAE (the optimality check of the cold-start test above).
-    hp = arm.params
-    changes = {f"joint{j}.leakage": 3.0 * hp.value(f"joint{j}.leakage") for j in range(1, 5)}
-    changes["supply.bulk_modulus"] = 0.7 * hp.value("supply.bulk_modulus")
-    hp = hp.with_values(changes)
-    leaky = HydraulicArm(RigidBodyModel.from_urdf(), ActuatorSet.from_params(hp), params=hp)
-    _, details = tune_pid_gains(leaky, reference("top"), start=tuned[0])
-    t = np.arange(10001) * DT
-    q_ref = reference("top")(t)[0]
-    for j, d in enumerate(details):
-        assert d.ms <= 1.7 * 1.01
-        r = q_ref[:, j] - q_ref[0, j]
-        base = closed_loop_iae(d.plant, (d.kp, d.ki, d.kd), r, DT)
-        for k in range(3):
-            for f in (0.9, 1.1):
-                g = [d.kp, d.ki, d.kd]
-                g[k] *= f
-                ms = max_sensitivity(d.plant, tuple(g), DT)
-                worse = closed_loop_iae(d.plant, tuple(g), r, DT) >= base * (1 - 1e-3)
-                assert ms > 1.7 or worse, (j, k, f)
-
-
-def test_bad_start_raises(arm, tuned) -> None:
-    with raises(ValueError, match="start must be PIDGains"):
-        tune_pid_gains(arm, reference("top"), start=[1.0, 2.0, 3.0])
-    three = type(tuned[0])(tuned[0].kp[:3], tuned[0].ki[:3], tuned[0].kd[:3])
-    with raises(ValueError, match="3 joints"):
-        tune_pid_gains(arm, reference("top"), start=three)

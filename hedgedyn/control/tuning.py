@@ -271,7 +271,6 @@ def _tune_joint(
     reference: NDArray[np.float64],
     dt: float,
     ms_max: float,
-    start: tuple[float, float, float] | None = None,
 ) -> JointTuning:
     # scipy.optimize pulls in scipy.stats (~0.5 s of import): imported where needed, so
     # that `import hedgedyn` and a cached `hedgedyn table1` do not pay for it
@@ -286,15 +285,9 @@ def _tune_joint(
         penalty = 1e3 * max(0.0, ms - ms_max) ** 2
         return iae * (1.0 + penalty)
 
-    theta0 = None
-    if start is not None:
-        g0 = tuple(float(v) for v in start)
-        # a warm start is used only where it is a stable loop within the bound
-        if all(np.isfinite(g0)) and min(g0) > 0 and loop.max_sensitivity(g0) <= ms_max:
-            theta0 = np.log(g0)
-    if theta0 is None:
-        theta0 = _grid_start(loop, ms_max)
-    res = optimize.minimize(cost, theta0, method="Nelder-Mead", options=_NM_OPTIONS)
+    res = optimize.minimize(
+        cost, _grid_start(loop, ms_max), method="Nelder-Mead", options=_NM_OPTIONS
+    )
     kp, ki, kd = (float(v) for v in np.exp(res.x))
     ms = loop.max_sensitivity((kp, ki, kd))
     if not ms <= ms_max * 1.01:
@@ -319,7 +312,6 @@ def tune_pid_gains(
     dt: float = 1e-3,
     t_final: float = 10.0,
     ms_max: float = 1.7,
-    start: PIDGains | None = None,
 ) -> tuple[PIDGains, tuple[JointTuning, ...]]:
     """Tune the base PID gains of every joint (see the module docstring).
 
@@ -336,14 +328,6 @@ def tune_pid_gains(
         Horizon of the IAE (s).
     ms_max : float
         Robustness bound on the maximum sensitivity, > 1.
-    start : PIDGains, optional
-        Where the optimisation starts (a *warm start*, e.g. the gains tuned on a nominal
-        plant when tuning a perturbed one: the same design, in a third to a half of the cost
-        evaluations). A joint whose start is not a stable loop within the bound starts from
-        the deterministic grid start instead, which is the default for every joint. The
-        result is the optimum nearest the start: for a unimodal cost the same gains within
-        the optimiser's tolerance (``xatol`` 1e-3 on the log gains), not bit for bit.
-
     Returns
     -------
     gains : PIDGains
@@ -352,8 +336,7 @@ def tune_pid_gains(
     Raises
     ------
     hedgedyn.errors.InputError
-        On a bound ``ms_max <= 1``, a non-positive or non-finite ``dt`` or ``t_final``, or a
-        ``start`` for another number of joints.
+        On a bound ``ms_max <= 1`` or a non-positive or non-finite ``dt`` or ``t_final``.
     hedgedyn.errors.TuningError
         If no proportional gain meets the bound, or the optimum does not.
     """
@@ -362,19 +345,13 @@ def tune_pid_gains(
     for name, v in (("dt", dt), ("t_final", t_final)):
         if not (np.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive finite time in s, got {v!r}")
-    if start is not None:
-        if not isinstance(start, PIDGains):
-            raise InputError(f"start must be PIDGains or None, got {type(start).__name__}")
-        if start.n != arm.n_joints:
-            raise InputError(f"start has gains for {start.n} joints, the arm has {arm.n_joints}")
     t = np.arange(round(t_final / dt) + 1) * dt
     q_ref = np.asarray(reference(t)[0], dtype=float)
     A, B = linearise(arm, q_ref[0], friction=False)
     details = []
     for j in range(arm.n_joints):
         plant = joint_model(A, B, j, dt)
-        g0 = None if start is None else tuple(start.as_array()[:, j])
-        details.append(_tune_joint(plant, q_ref[:, j] - q_ref[0, j], dt, ms_max, g0))
+        details.append(_tune_joint(plant, q_ref[:, j] - q_ref[0, j], dt, ms_max))
     gains = PIDGains([d.kp for d in details], [d.ki for d in details], [d.kd for d in details])
     return gains, tuple(details)
 
