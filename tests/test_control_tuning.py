@@ -138,4 +138,3 @@ def test_infeasible_bound_raises(arm) -> None:
     # with it), so the start of the optimisation does not exist.
     with raises(TuningError, match="no proportional gain"):
         tune_pid_gains(arm, reference("top"), ms_max=1.0 + 1e-6)
-
