@@ -385,6 +385,19 @@ class QuinticTrajectory:
     coefficients: NDArray[np.float64] = field(init=False, repr=False)
     _delta: NDArray[np.float64] = field(init=False, repr=False)
 
+    @property
+    def cache_key(self) -> tuple[str, str, bytes, bytes, float]:
+        """What this trajectory is, as a hashable value: equal keys, equal trajectories (and
+        equal :meth:`casadi` expressions), so compiled loops that embed the reference can be
+        kept by it instead of by object identity."""
+        return (
+            "quintic",
+            type(self).__qualname__,
+            self.q0.tobytes(),
+            self.qf.tobytes(),
+            float(self.tf),
+        )
+
     def __post_init__(self) -> None:
         for name, value in (("q0", self.q0), ("qf", self.qf)):
             try:

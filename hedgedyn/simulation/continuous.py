@@ -510,10 +510,12 @@ def _integrator(
     """
     t = grid.t
     has_ref = getattr(reference, "casadi", None) is not None
+    ref_key = getattr(reference, "cache_key", None) if has_ref else "sampled"
     key = (
         id(law.function),
-        # an exact reference is part of the graph: cache it by identity (kept alive below)
-        id(reference) if has_ref else "sampled",
+        # an exact reference is part of the graph: cache it by its cache_key (equal keys,
+        # equal expressions) or else by identity (kept alive below)
+        ref_key if ref_key is not None else id(reference),
         t.size,
         float(t[1] - t[0]),
         options,
@@ -524,7 +526,8 @@ def _integrator(
     key = ("continuous", *key)
     cache: dict[tuple, tuple[Any, ...]] = plant.structure.loops
     hit = cache.get(key)
-    if hit is not None and hit[1] is law.function and hit[2] is reference and hit[3] is d_expr:
+    same_ref = hit is not None and (ref_key is not None or hit[2] is reference)
+    if hit is not None and hit[1] is law.function and same_ref and hit[3] is d_expr:
         return hit[0], hit[4]
     dae, n_c = closed_loop_dae(plant, law, reference, t, grid.r, disturbance_expr=d_expr)
     opts = plant.integrator_options(options)

@@ -226,14 +226,25 @@ def plant_at(
 def _arm(params: HydraulicParams, mass_scale: float) -> HydraulicArm:
     """The arm with hydraulic parameters ``params`` and link masses x ``mass_scale``.
 
-    The one place a study's plant is built: a new :class:`HydraulicArm` from the URDF today;
-    once plants of one structure share their compiled loops (issue 20, item 1) this is the
-    nominal arm's ``with_parameters`` of the same values.
+    The one place a study's plant is built. It is a new :class:`HydraulicArm` of the nominal
+    arm's structure, so it shares every compiled loop of the study (its parameters are inputs
+    of them: :class:`hedgedyn.plant.PlantStructure`).
     """
-    rb = RigidBodyModel.from_urdf()
+    rb = _urdf_body()
     if mass_scale != 1.0:
         rb = scaled_rigid_body(rb, mass_scale)
     return HydraulicArm(rb, ActuatorSet.from_params(params), params=params)
+
+
+_BODY: list[RigidBodyModel] = []
+
+
+def _urdf_body() -> RigidBodyModel:
+    """The URDF's rigid body, parsed once per process (a RigidBodyModel is not changed by
+    the plants built on it: a scaled one is a copy)."""
+    if not _BODY:
+        _BODY.append(RigidBodyModel.from_urdf())
+    return _BODY[0]
 
 
 _DESIGNS: dict[str, Any] = {}
@@ -323,12 +334,10 @@ def evaluate(
                 }
             else:
                 ctrls = dict(_nominal_design(case))
-            # no JIT on the continuous engine: each plant would be compiled anew
-            opts = {"jit": False} if engine == "continuous" else {}
+            # every plant of the study shares the compiled loops of its structure (its
+            # parameters are inputs of them): the engines' defaults, JIT included
             for name in paper.CONTROLLERS:
-                res = simulate(
-                    arm, ctrls[name], ref, t_final=t_final, x0=x0, engine=engine, **opts
-                )
+                res = simulate(arm, ctrls[name], ref, t_final=t_final, x0=x0, engine=engine)
                 mae[name] = res.metrics().mae
     except Exception as exc:  # a failed evaluation is a result (NaN), not the end of the study
         warnings.warn(f"sensitivity sample {list(u)} failed: {exc}", HedgedynWarning, stacklevel=2)
