@@ -16,7 +16,14 @@ other, per engine (10 s, top case, the paper's PID with its tuned gains, default
 Each run's result is checked (success, MAE finite, and for the new plant different from the
 nominal's) before its time is reported. Times are medians of ``--repeats``.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/parametric.py [--repeats 5] [--json out.json]``.
+``--sweep`` measures instead what a study sees: the in-process sweep rate (10 s runs per
+minute, :func:`hedgedyn.studies.sweep.run_one`, the PID, the ``"rk4"`` engine of the sweeps)
+over the ``parameters`` family (a new plant per run) against the same number of runs over the
+``step`` family (the nominal plant, a step disturbance), the two interleaved ``--repeats``
+times after one warm-up run of each; every row must succeed.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/parametric.py [--repeats 5] [--json out.json]`` or
+``OMP_NUM_THREADS=1 python benchmarks/parametric.py --sweep [--samples 30] [--repeats 2]``.
 """
 
 from __future__ import annotations
@@ -96,13 +103,59 @@ def run(engine: str, repeats: int, t_final: float, seed: int = 0) -> dict[str, A
     }
 
 
+def sweep_rates(samples: int, repeats: int, t_final: float = 10.0) -> list[dict[str, Any]]:
+    """Runs per minute of the ``parameters`` and ``step`` families, interleaved."""
+    from hedgedyn.studies import sweep
+
+    plans = {
+        fam: sweep.plan_sweep(["PID"], [fam], samples, t_final=t_final, engine="rk4")
+        for fam in ("parameters", "step")
+    }
+    for plan in plans.values():  # warm-up: tuning, the compiled loop, the rows' functions
+        sweep.run_one(plan[0])
+    out = []
+    for rep in range(repeats):
+        rates = {}
+        for fam, plan in plans.items():
+            t0 = time.perf_counter()
+            rows = [sweep.run_one(spec) for spec in plan]
+            wall = time.perf_counter() - t0
+            bad = [r["error"] for r in rows if not r["success"]]
+            if bad:
+                raise RuntimeError(f"{fam}: {len(bad)} runs failed, e.g. {bad[0]}")
+            rates[fam] = len(rows) * 60.0 / wall
+        out.append(
+            {
+                "repeat": rep,
+                "parameters_per_min": rates["parameters"],
+                "step_per_min": rates["step"],
+                "ratio": rates["parameters"] / rates["step"],
+            }
+        )
+    return out
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--t-final", type=float, default=10.0)
     parser.add_argument("--engines", nargs="+", default=list(ENGINES), choices=ENGINES)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--sweep", action="store_true", help="sweep rates of two families")
+    parser.add_argument("--samples", type=int, default=30, help="runs per family (--sweep)")
     args = parser.parse_args(argv)
+    if args.sweep:
+        rows = sweep_rates(args.samples, args.repeats, args.t_final)
+        print(f"{'repeat':<7} {'parameters/min':>15} {'step/min':>9} {'ratio':>6}")
+        for r in rows:
+            print(
+                f"{r['repeat']:<7} {r['parameters_per_min']:>15.0f} {r['step_per_min']:>9.0f} "
+                f"{r['ratio']:>6.2f}"
+            )
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                json.dump(rows, fh, indent=2)
+        return rows
     rows = [run(e, args.repeats, args.t_final) for e in args.engines]
     print(f"{'engine':<11} {'warm nominal':>13} {'new plant':>10} {'(build)':>8} {'ratio':>6}")
     for r in rows:

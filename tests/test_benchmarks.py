@@ -245,3 +245,11 @@ def test_continuous_segments_reports_both_variants(capsys) -> None:
         # the two variants differ by the integration error: 1.2e-3 relative each at most
         # against rtol 1e-10 (hedgedyn.simulation.continuous.DEFAULT_OPTIONS)
         assert float(line.split()[-1]) < 2.4e-3
+
+
+def test_parametric_sweep_rates_check_their_rows() -> None:
+    import parametric  # benchmarks/parametric.py
+
+    rows = parametric.sweep_rates(samples=2, repeats=1, t_final=0.05)
+    assert len(rows) == 1 and rows[0]["ratio"] > 0
+    assert rows[0]["parameters_per_min"] > 0 and rows[0]["step_per_min"] > 0

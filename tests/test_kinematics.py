@@ -484,3 +484,13 @@ def test_quintic_rejects_bad_times() -> None:
         traj(math.nan)
     with raises(ValueError, match="shape"):
         traj(np.zeros((2, 2)))
+
+
+def test_quintic_cache_key_names_the_trajectory() -> None:
+    from hedgedyn.kinematics import QuinticTrajectory
+
+    a = QuinticTrajectory([0.0, 1.0], [1.0, 0.0], 2.0)
+    b = QuinticTrajectory(np.array([0.0, 1.0]), (1.0, 0.0), 2)
+    assert a is not b and a.cache_key == b.cache_key and hash(a.cache_key) == hash(b.cache_key)
+    assert QuinticTrajectory([0.0, 1.0], [1.0, 0.0], 3.0).cache_key != a.cache_key
+    assert QuinticTrajectory([0.0, 1.0], [1.0, 1e-12], 2.0).cache_key != a.cache_key

@@ -229,3 +229,27 @@ def test_two_chamber_model_runs_on_the_continuous_engine() -> None:
     # well under 1 % on this trajectory (performance docs); the angles agree to 1e-4 rad
     assert np.max(np.abs(res.q - rk4.q)) < 1e-4
     np.testing.assert_allclose(res.metrics().mae, rk4.metrics().mae, rtol=0.02)
+
+
+def test_a_new_reference_object_of_the_same_trajectory_reuses_the_loop(setup, monkeypatch) -> None:
+    """The closed loop embeds the reference; an equal trajectory (equal cache_key) built
+    again, as ``hd.paper.reference`` does on every call, must not rebuild the integrator."""
+    import casadi
+
+    arm, _, x0, _, pid = setup
+    first = hd.simulate(arm, pid, hd.paper.reference("top"), t_final=0.05, x0=x0)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("integrator built again")
+
+    monkeypatch.setattr(casadi, "integrator", refuse)
+    again = hd.simulate(arm, pid, hd.paper.reference("top"), t_final=0.05, x0=x0)
+    np.testing.assert_array_equal(first.x, again.x)
+    with pytest.raises(AssertionError, match="built again"):  # another trajectory: a new loop
+        hd.simulate(
+            arm,
+            pid,
+            hd.paper.reference("side"),
+            t_final=0.05,
+            x0=hd.paper.initial_state("side", arm),
+        )
