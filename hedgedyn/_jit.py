@@ -52,12 +52,19 @@ def scratch_dir() -> Iterator[str]:
 
 
 def c_compiler() -> str | None:
-    """The C compiler CasADi's ``shell`` JIT and :func:`compile_function` use, or None."""
-    for name in ("gcc", "cc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
+    """The C compiler CasADi's ``shell`` JIT and :func:`compile_function` use, or None.
+
+    Looked up once per value of ``$PATH`` (a run asks for it once per segment: ``which``
+    costs 0.15 ms a name)."""
+    key = os.environ.get("PATH", "")
+    if key not in _COMPILERS:
+        _COMPILERS[key] = next(
+            (path for name in ("gcc", "cc", "clang") if (path := shutil.which(name))), None
+        )
+    return _COMPILERS[key]
+
+
+_COMPILERS: dict[str, str | None] = {}
 
 
 #: C compiler flags of :func:`compile_function`.
