@@ -505,6 +505,8 @@ class PlantStructure:
         qs, ws, hs = xs_[:n], xs_[n : 2 * n], xs_[2 * n :]
         h_dot_s, refl_s, loss_s = acts.function(qs, ws, hs, us_)
         hyd_fn = ca.Function("hydraulics", [xs_, us_, th_sx], [h_dot_s, refl_s, loss_s], free)
+        #: ``hydraulics(x, u, theta) -> (h_dot, reflected_inertia, loss_torque)``
+        self.hydraulics = hyd_fn
         h_dot, refl, loss = hyd_fn(x, u, theta)
         if parametric:
             rigid = dyn.inverse_dynamics(q, w, a, theta[nh:])
@@ -1255,7 +1257,10 @@ class HydraulicArm:
                 f"outside its cylinder's stroke [{lo[j]:.6g}, {hi[j]:.6g}] rad"
             )
         d = np.zeros(n) if tau_d is None else self._vec("tau_d", tau_d)
-        tau = self.rigid_body.gravity(qv) + self.actuators.loss_torque(qv, np.zeros(n)) + d
+        zero = np.zeros(n)
+        at_rest = np.concatenate([qv, zero, np.zeros(self.n_states - 2 * n)])
+        loss = np.asarray(self.structure.hydraulics(at_rest, zero, self._theta)[2]).ravel()
+        tau = self.rigid_body.gravity(qv) + loss + d
         if self.actuators.n_hydraulic_states == 1:
             h, u = tau, self._hold_load_pressure(qv, tau)
         else:
@@ -1294,10 +1299,16 @@ class HydraulicArm:
     ) -> NDArray[np.float64]:
         zero = np.zeros(self.n_joints)
         u = np.zeros(self.n_joints)
+        x = np.concatenate([qv, zero, tau])  # at rest with the holding torques
+        hyd, th = self.structure.hydraulics, self._theta
+
+        def torque_rate(u: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.asarray(hyd(x, u, th)[0], dtype=float).ravel()
+
         for _ in range(20):
-            r = self.actuators.torque_rate(qv, zero, tau, u)
+            r = torque_rate(u)
             h = 1e-6
-            slope = (self.actuators.torque_rate(qv, zero, tau, u + h) - r) / h
+            slope = (torque_rate(u + h) - r) / h
             if np.any(slope == 0):
                 # Flat only where the voltage is saturated: the holding input is beyond it.
                 j = int(np.argmax(slope == 0))

@@ -79,6 +79,30 @@ CylinderModel = Literal["load-pressure", "two-chamber"]
 _RANGE_GRID: Final[int] = 2001
 
 
+class _Functions(dict):  # type: ignore[type-arg]
+    """An actuator's Functions by name, the hydraulic ones built on first use."""
+
+    def __init__(self, owner: Any) -> None:
+        super().__init__()
+        self.owner = owner
+        self.pending = False
+
+    def complete(self) -> None:
+        if self.pending:
+            self.pending = False
+            self.owner._build_rest()
+
+    def __missing__(self, key: str) -> ca.Function:
+        if self.pending:
+            self.complete()
+            return dict.__getitem__(self, key)
+        raise KeyError(key)
+
+    def __contains__(self, key: object) -> bool:
+        self.complete()
+        return dict.__contains__(self, key)
+
+
 class Actuator:
     """A valve-controlled hydraulic actuator driving one revolute joint.
 
@@ -177,7 +201,7 @@ class Actuator:
             )
         self.orientation = 1.0 if orientation is None else float(orientation)
         self.stroke_ends: tuple[Any, Any] = (-math.inf, math.inf)
-        self._fn: dict[str, ca.Function] = {}
+        self._fn: dict[str, ca.Function] = _Functions(self)
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -190,8 +214,9 @@ class Actuator:
         return ca.sqrt(l1**2 + l2**2 - 2.0 * l1 * l2 * ca.cos(ca.pi - (th + p.mount_offset)))
 
     def _build(self) -> None:
-        th, thd, thdd = ca.SX.sym("theta"), ca.SX.sym("theta_dot"), ca.SX.sym("theta_ddot")
-        tau, pl, u = ca.SX.sym("tau"), ca.SX.sym("p_load"), ca.SX.sym("u")
+        """The mounting geometry (length, J, dJ/dt), the range check and the stroke ends; the
+        hydraulic Functions at once for symbolic parameters, else on first use."""
+        th, thd = ca.SX.sym("theta"), ca.SX.sym("theta_dot")
         y = self._length_expr(th)
         J = ca.jacobian(y, th)  # Eq. (15), by CasADi's algorithmic differentiation
         dJ = ca.jacobian(J, th)
@@ -218,6 +243,26 @@ class Actuator:
             if isinstance(p, CylinderParams):
                 ends = np.asarray(self._fn["length"](np.array([[p.theta_min, p.theta_max]])))
                 self.stroke_ends = (float(ends.min()), float(ends.max()))
+            # the rest on first use: a plant of a parametric structure simulates through the
+            # structure's functions, and a study builds one actuator set per plant
+            self._fn.pending = True
+            return
+        self._build_rest()
+
+    def _build_rest(self) -> None:
+        """The hydraulic Functions (everything but the mounting geometry of :meth:`_build`)."""
+        th, thd, thdd = ca.SX.sym("theta"), ca.SX.sym("theta_dot"), ca.SX.sym("theta_ddot")
+        tau, pl, u = ca.SX.sym("tau"), ca.SX.sym("p_load"), ca.SX.sym("u")
+        y = self._length_expr(th)
+        J = ca.jacobian(y, th)
+        Jd = ca.jacobian(J, th) * thd
+        n = self.name
+
+        def fn(key: str, ins: list[ca.SX], names: list[str], out: ca.SX) -> None:
+            opts = {"allow_free": True} if self.symbolic else {}
+            dict.__setitem__(
+                self._fn, key, ca.Function(f"{n}_{key}", ins, [out], names, [key], opts)
+            )
 
         A, s = self.effective_area, self.orientation
         beta = self.supply.bulk_modulus
@@ -340,6 +385,7 @@ class Actuator:
         ``chamber_rates(theta, theta_dot, p1, p2, u)``, ``chamber_flows(p1, p2, u)`` and
         ``chamber_torque(theta, p1, p2)``.
         """
+        self._fn.complete()
         return dict(self._fn)
 
     def _call(self, key: str, *args: Any, leading: tuple[int, ...] = ()) -> Any:

@@ -145,6 +145,15 @@ class ActuatorSet:
             )
         self.actuators = acts
         self.cylinder_model: CylinderModel = acts[0].cylinder_model
+        self._function: ca.Function | None = None
+        self._fns: dict[str, ca.Function] = {}
+        if any(a.symbolic for a in acts):
+            self._compose()  # a parametric structure's expressions: at once
+
+    def _compose(self) -> None:
+        """The stacked Functions, built on first use (a plant of a parametric structure
+        simulates through the structure's functions: a study's plants need not build them)."""
+        acts = self.actuators
         n = len(acts)
         k = self.n_hydraulic_states
         th, thd = ca.SX.sym("theta", n), ca.SX.sym("theta_dot", n)
@@ -261,23 +270,31 @@ class ActuatorSet:
         """CasADi ``hydraulics(theta, theta_dot, h, u)`` -> ``h_dot, reflected_inertia,
         loss_torque``: the three stacked expressions as one Function (``h`` is ``tau`` for the
         load-pressure model, ``(P_1, P_2)`` stacked for the two-chamber model)."""
+        if self._function is None:
+            self._compose()
         return self._function
 
     @property
     def torque_function(self) -> ca.Function:
         """CasADi ``pressure_torque(theta, h) -> tau`` (N m) of the hydraulic states."""
+        if self._function is None:
+            self._compose()
         return self._fns["torque"]
 
     @property
     def flow_function(self) -> ca.Function:
         """CasADi ``valve_flows(theta, h, u) -> flows`` (m^3/s): the load flows :math:`Q_L`
         (load-pressure, ``n``) or :math:`(Q_1, Q_2)` stacked (two-chamber, ``2n``)."""
+        if self._function is None:
+            self._compose()
         return self._fns["flows"]
 
     @property
     def friction_function(self) -> ca.Function:
         """CasADi ``friction_torque(theta, theta_dot) -> friction`` (N m): the Stribeck part of
         the loss torques."""
+        if self._function is None:
+            self._compose()
         return self._fns["friction"]
 
     def _stack(self, key: str, *args: Any) -> Any:
@@ -291,12 +308,12 @@ class ActuatorSet:
         vals = []
         for i, x in enumerate(args):
             arr = np.asarray(x, dtype=np.float64)
-            size = self._function.size1_in(i)
+            size = self.function.size1_in(i)
             if arr.shape != (size,):
                 raise InputError(f"ActuatorSet.{key}: expected shape ({size},), got {arr.shape}")
             vals.append(arr)
-        full = vals + [np.zeros(self._function.size1_in(i)) for i in range(len(vals), 4)]
-        return np.asarray(self._function(*full)[out], dtype=np.float64).ravel()
+        full = vals + [np.zeros(self.function.size1_in(i)) for i in range(len(vals), 4)]
+        return np.asarray(self.function(*full)[out], dtype=np.float64).ravel()
 
     def torque_rate(self, theta: Any, theta_dot: Any, tau: Any, u: Any) -> Any:
         r"""Pressure-torque rates :math:`\dot\tau` (N m/s), shape ``(n,)`` or SX ``(n, 1)``
@@ -312,7 +329,7 @@ class ActuatorSet:
         """Rates of the hydraulic states ``h`` (:attr:`function`'s first output): N m/s or Pa/s,
         shape ``(k n,)``."""
         if is_symbolic(theta, theta_dot, h, u):
-            return self._function(theta, theta_dot, h, u)[0]
+            return self.function(theta, theta_dot, h, u)[0]
         return self._eval("hydraulic_rates", 0, theta, theta_dot, h, u)
 
     def pressure_torque(self, theta: ArrayLike, h: ArrayLike) -> NDArray[np.float64]:
