@@ -485,7 +485,6 @@ class PlantStructure:
             twin = arm.rigid_body.symbolic
             mass_matrix, bias = twin.mass_matrix, twin.bias
         self.actuators = acts
-        free = {"allow_free": False}
         # ---- the DAE (symbol type of the arm: SX, or MX for a rigid body that calls Python)
         S = self.symbol_type
         nhs = k * n
@@ -504,7 +503,7 @@ class PlantStructure:
         )
         qs, ws, hs = xs_[:n], xs_[n : 2 * n], xs_[2 * n :]
         h_dot_s, refl_s, loss_s = acts.function(qs, ws, hs, us_)
-        hyd_fn = ca.Function("hydraulics", [xs_, us_, th_sx], [h_dot_s, refl_s, loss_s], free)
+        hyd_fn = ca.Function("hydraulics", [xs_, us_, th_sx], [h_dot_s, refl_s, loss_s])
         #: ``hydraulics(x, u, theta) -> (h_dot, reflected_inertia, loss_torque)``
         self.hydraulics = hyd_fn
         h_dot, refl, loss = hyd_fn(x, u, theta)
@@ -513,7 +512,7 @@ class PlantStructure:
         else:
             rigid = arm.rigid_inverse_dynamics(q, w, a)
         taus = acts.torque_function(qs, hs)
-        tau_fn = ca.Function("tau", [xs_, th_sx], [taus], ["x", "theta"], ["tau"], free)
+        tau_fn = ca.Function("tau", [xs_, th_sx], [taus], ["x", "theta"], ["tau"])
         alg = rigid + refl * a + loss + tau_d - tau_fn(x, theta)
         ode = ca.vertcat(w, a, h_dot)
         self.dae = {"x": x, "z": a, "p": p, "theta": theta, "ode": ode, "alg": alg}
@@ -528,7 +527,7 @@ class PlantStructure:
         acc = ca.solve(m_tot, rhs - loss_s)
         acc_frozen = ca.solve(m_tot, rhs - (loss_s - fric_s) - fs_)
         ps_ = ca.vertcat(us_, ds_)
-        self.acc = ca.Function("qdd", [xs_, ps_, th_sx], [acc], ["x", "p", "theta"], ["qdd"], free)
+        self.acc = ca.Function("qdd", [xs_, ps_, th_sx], [acc], ["x", "p", "theta"], ["qdd"])
         xdot = ca.vertcat(ws, acc, h_dot_s)
         xdot_frozen = ca.vertcat(ws, acc_frozen, h_dot_s)
         self.rates = ca.Function(
@@ -537,7 +536,6 @@ class PlantStructure:
             [ca.cse(xdot)],
             ["x", "u", "tau_d", "theta"],
             ["xdot"],
-            free,
         )
         self._linear = {
             True: (xs_, us_, ds_, fs_, th_sx, xdot),
@@ -545,9 +543,7 @@ class PlantStructure:
         }
         self._linearisations: dict[bool, ca.Function] = {}
         pres = _pressure_exprs(acts, qs, hs)
-        self.pressures = ca.Function(
-            "pressures", [xs_, th_sx], [pres], ["x", "theta"], ["p"], free
-        )
+        self.pressures = ca.Function("pressures", [xs_, th_sx], [pres], ["x", "theta"], ["p"])
         if k == 1:
             p_load = pres
             y = xs_[: 3 * n]
@@ -566,9 +562,8 @@ class PlantStructure:
             [taus, p_load, pres, acts.flow_function(qs, hs, us_)],
             ["x", "u", "theta"],
             ["tau", "p_load", "pressures", "flows"],
-            free,
         )
-        self.outputs = ca.Function("outputs", [xs_, th_sx], [y], ["x", "theta"], ["y"], free)
+        self.outputs = ca.Function("outputs", [xs_, th_sx], [y], ["x", "theta"], ["y"])
         #: The engines' compiled loops of this structure, by their own keys.
         self.loops: dict[Any, Any] = {}
         self._integrators: dict[tuple[float, IdasOptions], ca.Function] = {}
