@@ -11,7 +11,12 @@ other, per engine (10 s, top case, the paper's PID with its tuned gains, default
 ``new plant``
     ``arm.with_parameters(draw)`` with a draw of every ranged hydraulic parameter and the link
     masses from their declared ranges (a new plant each repeat), its equilibrium, a fresh
-    controller, and the run; ``build`` is the plant and its initial state alone.
+    controller, and the run; ``build`` is the plant and its initial state alone;
+``warm same plant``
+    a second run of that perturbed plant (fresh controller): what the plant's own dynamics
+    cost once nothing is new. On ``"rk4"`` a stiffer draw takes more RK4 substeps per sample
+    (:func:`hedgedyn.simulation.rk4.stable_substeps`, reported per draw); the count is an input
+    of the compiled loop, so that is arithmetic, not a compile.
 
 Each run's result is checked (success, MAE finite, and for the new plant different from the
 nominal's) before its time is reported. Times are medians of ``--repeats``.
@@ -77,7 +82,7 @@ def run(engine: str, repeats: int, t_final: float, seed: int = 0) -> dict[str, A
         one(arm, x0)
         warm.append(time.perf_counter() - t0)
     rng = np.random.default_rng(seed)
-    first, build = [], []
+    first, build, again, counts = [], [], [], []
     for _ in range(repeats):
         changes = draw_changes(arm, rng)
         t0 = time.perf_counter()
@@ -86,13 +91,17 @@ def run(engine: str, repeats: int, t_final: float, seed: int = 0) -> dict[str, A
         t1 = time.perf_counter()
         res = one(plant, start)
         t2 = time.perf_counter()
+        one(plant, start)
+        again.append(time.perf_counter() - t2)
+        counts.append(res.stats.get("substeps"))
         if plant.structure is not arm.structure:
             raise RuntimeError("the perturbed plant has another structure")
         if np.allclose(res.metrics().mae, nominal.metrics().mae, rtol=1e-6):
             raise RuntimeError("the perturbed plant tracked exactly as the nominal one")
         build.append(t1 - t0)
         first.append(t2 - t0)
-    w, f, b = (statistics.median(v) for v in (warm, first, build))
+    w, f, b, a = (statistics.median(v) for v in (warm, first, build, again))
+    ratios_same = [fi / ai for fi, ai in zip(first, again, strict=True)]
     return {
         "engine": engine,
         "warm_nominal_s": w,
@@ -100,6 +109,9 @@ def run(engine: str, repeats: int, t_final: float, seed: int = 0) -> dict[str, A
         "new_plant_build_s": b,
         "ratio_new_over_warm": f / w,
         "ratio_run_only": (f - b) / w,
+        "warm_same_plant_s": a,
+        "ratio_new_over_warm_same": statistics.median(ratios_same),
+        "substeps_per_draw": counts,
     }
 
 
@@ -157,11 +169,16 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
                 json.dump(rows, fh, indent=2)
         return rows
     rows = [run(e, args.repeats, args.t_final) for e in args.engines]
-    print(f"{'engine':<11} {'warm nominal':>13} {'new plant':>10} {'(build)':>8} {'ratio':>6}")
+    print(
+        f"{'engine':<11} {'warm nominal':>13} {'new plant':>10} {'(build)':>8} {'ratio':>6} "
+        f"{'warm same plant':>16} {'ratio':>6}  substeps"
+    )
     for r in rows:
         print(
             f"{r['engine']:<11} {r['warm_nominal_s']:>12.3f}s {r['new_plant_s']:>9.3f}s "
-            f"{r['new_plant_build_s']:>7.3f}s {r['ratio_new_over_warm']:>6.2f}"
+            f"{r['new_plant_build_s']:>7.3f}s {r['ratio_new_over_warm']:>6.2f} "
+            f"{r['warm_same_plant_s']:>15.3f}s {r['ratio_new_over_warm_same']:>6.2f}  "
+            f"{r['substeps_per_draw']}"
         )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

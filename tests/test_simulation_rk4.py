@@ -164,6 +164,65 @@ def test_compiled_loop_is_cached_on_the_arm(arm, tuned) -> None:
     assert a.name_in() == ["xa0", "t", "r", "d", "m", "p"] and a.name_out() == ["xa", "log"]
 
 
+@pytest.mark.parametrize("jit", [False, True])
+@pytest.mark.parametrize("substeps", [1, 3, 5, 8, 11])
+def test_substep_count_is_an_input_and_takes_that_many_rk4_steps(
+    arm, tuned, x0, substeps, jit
+) -> None:
+    # Oracle: the logged inputs replayed through `substeps` classical RK4 steps per sample
+    # written out in NumPy on the plant's explicit rates (nothing of the compiled loop).
+    ctrl = hd.paper.controller("PID", arm, tuned=tuned)
+    res = _rk4(arm, ctrl, x0, 0.02, substeps=substeps, jit=jit)
+    assert res.stats["substeps"] == substeps
+    assert res.stats["rhs_evals"] == 4 * substeps * 20
+    f = arm.rates_function
+    zero = np.zeros(arm.n_joints)
+
+    def rate(x, u):
+        return np.asarray(f(x, u, zero), dtype=float).ravel()
+
+    h, x = 1e-3 / substeps, np.array(x0, dtype=float)
+    for k in range(res.t.size - 1):
+        for _ in range(substeps):
+            k1 = rate(x, res.u[k])
+            k2 = rate(x + 0.5 * h * k1, res.u[k])
+            k3 = rate(x + 0.5 * h * k2, res.u[k])
+            k4 = rate(x + h * k3, res.u[k])
+            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        # the same arithmetic up to the rates' common-subexpression order: measured ~1e-15
+        scale = np.maximum(np.abs(res.x[k + 1]), 1.0)
+        assert np.max(np.abs(x - res.x[k + 1]) / scale) < 1e-11, (k, substeps)
+
+
+def test_one_compiled_loop_serves_every_substep_count_up_to_its_capacity(arm, tuned) -> None:
+    from hedgedyn.simulation.rk4 import substep_capacity
+
+    assert [substep_capacity(n) for n in (1, 2, 7, 8, 9, 16, 17)] == [8, 8, 8, 8, 16, 16, 32]
+    law = hd.paper.controller("PID", arm, tuned=tuned).discrete_law()
+    a = compiled_loop(arm, law, 5, dt=1e-3, substeps=2, jit=False)
+    assert compiled_loop(arm, law, 5, dt=1e-3, substeps=7, jit=False) is a
+    assert compiled_loop(arm, law, 5, dt=1e-3, substeps=9, jit=False) is not a
+    # the loop's parameters: the law's, the plant's, then the substep count
+    assert a.size1_in(5) == law.p.size + arm.structure.n_parameters + 1
+
+
+def test_a_stiffer_perturbed_plant_reuses_the_nominal_loop(arm, tuned, x0) -> None:
+    # the wrist's friction smoothed over 0.5 mm/s (the low end of its declared range) is a
+    # stiffer plant: 7 RK4 substeps per sample (stable_substeps) where the nominal arm takes 2;
+    # the count is an input of the compiled loop, so no new loop is built for it
+    from hedgedyn.simulation.rk4 import stable_substeps
+
+    lo, _ = arm.params.ranges["joint4.friction.smoothing_velocity"]
+    stiff = arm.with_parameters({"joint4.friction.smoothing_velocity": lo})
+    assert stable_substeps(stiff, x0, 1e-3) > stable_substeps(arm, x0, 1e-3) == 2
+    ctrl = hd.paper.controller("PID", arm, tuned=tuned)
+    _rk4(arm, ctrl, x0, 0.01)
+    loops = dict(arm.structure.loops)
+    res = _rk4(stiff, hd.paper.controller("PID", stiff, tuned=tuned), x0, 0.01)
+    assert res.success and res.stats["substeps"] > 2
+    assert dict(arm.structure.loops).keys() == loops.keys()
+
+
 def test_controller_without_a_discrete_law_is_refused(arm, tuned) -> None:
     class Python:
         name, n_joints, dt = "python-only", 4, 1e-3

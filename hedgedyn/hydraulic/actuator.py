@@ -79,6 +79,26 @@ CylinderModel = Literal["load-pressure", "two-chamber"]
 _RANGE_GRID: Final[int] = 2001
 
 
+def _mount_length(th: Any, l1: Any, l2: Any, offset: Any) -> Any:
+    """Eq. (11): the cylinder's length at joint angle ``th``, the mounting offset added."""
+    return ca.sqrt(l1**2 + l2**2 - 2.0 * l1 * l2 * ca.cos(ca.pi - (th + offset)))
+
+
+_MOUNT_GRID: list[ca.Function] = []
+
+
+def _mount_on_grid() -> ca.Function:
+    """``(theta (1, N), l1, l2, offset) -> (y, J)`` of Eq. (11) and its AD derivative on
+    :data:`_RANGE_GRID` angles, the geometry an input: built once per process, so a new
+    plant's range check is one call instead of a Function of its own mapped over the grid."""
+    if not _MOUNT_GRID:
+        th, l1, l2, off = (ca.SX.sym(s) for s in ("theta", "l1", "l2", "offset"))
+        y = _mount_length(th, l1, l2, off)
+        f = ca.Function("mount_geometry", [th, l1, l2, off], [y, ca.jacobian(y, th)])
+        _MOUNT_GRID.append(f.map(_RANGE_GRID))
+    return _MOUNT_GRID[0]
+
+
 class _Functions(dict):  # type: ignore[type-arg]
     """An actuator's Functions by name, the hydraulic ones built on first use."""
 
@@ -139,6 +159,7 @@ class Actuator:
 
     __slots__ = (
         "_fn",
+        "_stroke_on_grid",
         "cylinder_model",
         "effective_area",
         "kind",
@@ -209,9 +230,8 @@ class Actuator:
         p = self.params
         if isinstance(p, MotorParams):
             return th
-        l1, l2 = p.mount_distance_1, p.mount_distance_2
         # Eq. (11), with the mounting offset delta added to the joint angle.
-        return ca.sqrt(l1**2 + l2**2 - 2.0 * l1 * l2 * ca.cos(ca.pi - (th + p.mount_offset)))
+        return _mount_length(th, p.mount_distance_1, p.mount_distance_2, p.mount_offset)
 
     def _build(self) -> None:
         """The mounting geometry (length, J, dJ/dt), the range check and the stroke ends; the
@@ -240,9 +260,9 @@ class Actuator:
                 self.stroke_ends = (ca.fmin(y_lo, y_hi), ca.fmax(y_lo, y_hi))
         else:
             self._check_range()
-            if isinstance(p, CylinderParams):
-                ends = np.asarray(self._fn["length"](np.array([[p.theta_min, p.theta_max]])))
-                self.stroke_ends = (float(ends.min()), float(ends.max()))
+            if isinstance(p, CylinderParams):  # y at theta_min and theta_max (the grid's ends)
+                ends = self._stroke_on_grid
+                self.stroke_ends = (min(ends), max(ends))
             # the rest on first use: a plant of a parametric structure simulates through the
             # structure's functions, and a study builds one actuator set per plant
             self._fn.pending = True
@@ -358,7 +378,10 @@ class Actuator:
         if not isinstance(p, CylinderParams):
             return
         grid = np.linspace(p.theta_min, p.theta_max, _RANGE_GRID)
-        J = np.asarray(self._fn["jacobian"](grid.reshape(1, -1))).ravel()
+        geometry = (p.mount_distance_1, p.mount_distance_2, p.mount_offset)
+        y, J = _mount_on_grid()(grid.reshape(1, -1), *geometry)
+        J = np.asarray(J, dtype=float).ravel()
+        self._stroke_on_grid = (float(np.asarray(y)[0, 0]), float(np.asarray(y)[0, -1]))
         sign = np.sign(J)
         if np.any(sign == 0) or np.any(sign != sign[0]):
             i = int(np.argmin(np.abs(J)))

@@ -58,52 +58,105 @@ from hedgedyn.simulation.grid import (
 from hedgedyn.simulation.result import SimulationResult
 
 __all__ = [
+    "MIN_SUBSTEP_CAPACITY",
     "RK4_STABLE_RADIUS",
     "compiled_loop",
     "controller_law",
     "simulate_rk4",
     "stable_substeps",
+    "substep_capacity",
 ]
 
 Integrator = Literal["rk4", "idas"]
 
 
-def _plant_step(arm, dt: float, integrator: Integrator, substeps: int):
-    """Return ``(step, nz)``: ``step(x, z, u, tau_d, theta) -> (x_next, z_next)`` and len(z),
-    ``theta`` the plant's parameters (:class:`hedgedyn.plant.PlantStructure`)."""
+#: The smallest number of RK4 substeps a compiled loop holds (see :func:`substep_capacity`).
+MIN_SUBSTEP_CAPACITY: int = 8
+
+
+def substep_capacity(substeps: int) -> int:
+    """How many RK4 substeps the compiled loop for ``substeps`` holds.
+
+    The number of substeps actually taken is an input of the loop (a plant's parameters set
+    it: :func:`stable_substeps`), so the compiled step holds a fixed number of conditional
+    substeps and takes the first ``substeps`` of them: the power of two at or above
+    ``substeps``, at least :data:`MIN_SUBSTEP_CAPACITY`. One loop serves every count up to 8,
+    the next every count up to 16, and so on.
+    """
+    return max(MIN_SUBSTEP_CAPACITY, 1 << (int(substeps) - 1).bit_length())
+
+
+def _rk4_substeps(arm, dt: float, capacity: int) -> ca.Function:
+    """``step(x, u, tau_d, theta, n) -> x_next``: ``n <= capacity`` RK4 steps of ``dt / n``.
+
+    Each of the ``capacity`` substeps is a CasADi ``Function.conditional`` (a switch that
+    evaluates only the branch it takes): the RK4 step while its index is below ``n``, the
+    identity after. The substeps taken are the same arithmetic as ``n`` unrolled ones (equal
+    to the last bit; tests/test_simulation_rk4.py checks it against a NumPy RK4), and the
+    skipped ones cost a copy of the state.
+    """
     n = arm.n_joints
     nx = arm.n_states
     st = arm.structure
     x, u, d = ca.SX.sym("x", nx), ca.SX.sym("u", n), ca.SX.sym("d", n)
-    th = ca.SX.sym("theta", st.n_parameters)
+    th, h = ca.SX.sym("theta", st.n_parameters), ca.SX.sym("h")
+    # One call node per stage (never_inline): the generated C holds the rates once.
+    f = ca.Function(
+        "rates",
+        [x, u, d, th],
+        [st.rates(x, u, d, th)],
+        ["x", "u", "tau_d", "theta"],
+        ["xdot"],
+        {"never_inline": True},
+    )
+    k1 = f(x, u, d, th)
+    k2 = f(x + 0.5 * h * k1, u, d, th)
+    k3 = f(x + 0.5 * h * k2, u, d, th)
+    k4 = f(x + h * k3, u, d, th)
+    rk4 = ca.Function(
+        "rk4_substep", [x, u, d, th, h], [x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)]
+    )
+    hold = ca.Function("rk4_hold", [x, u, d, th, h], [x])
+    maybe = ca.Function.conditional("rk4_maybe", [hold], rk4)  # index 0: hold, else: rk4
+    xm, um, dm = ca.MX.sym("x", nx), ca.MX.sym("u", n), ca.MX.sym("d", n)
+    thm, count = ca.MX.sym("theta", st.n_parameters), ca.MX.sym("n")
+    hm = dt / count
+    xs = xm
+    for i in range(int(capacity)):
+        xs = maybe(ca.if_else(i < count, 1, 0), xs, um, dm, thm, hm)
+    return ca.Function(
+        f"rk4_substeps_{capacity}",
+        [xm, um, dm, thm, count],
+        [xs],
+        ["x", "u", "tau_d", "theta", "n"],
+        ["x_next"],
+        {"never_inline": True},  # a call node of the SX closed-loop step
+    )
+
+
+def _plant_step(arm, dt: float, integrator: Integrator, capacity: int):
+    """Return ``(step, nz, n_extra)``: ``step(x, z, u, tau_d, theta, extra) -> (x_next,
+    z_next)``, len(z) and len(extra); ``theta`` the plant's parameters
+    (:class:`hedgedyn.plant.PlantStructure`), ``extra`` the number of RK4 substeps
+    (``integrator="rk4"``) or nothing (``"idas"``)."""
+    n = arm.n_joints
+    nx = arm.n_states
+    st = arm.structure
     if integrator == "rk4":
-        # One call node per stage (never_inline): the generated C holds the rates once and
-        # compiles in a fraction of the time of 4 * substeps inlined copies.
-        f = ca.Function(
-            "rates",
-            [x, u, d, th],
-            [st.rates(x, u, d, th)],
-            ["x", "u", "tau_d", "theta"],
-            ["xdot"],
-            {"never_inline": True},
-        )
-        h = dt / substeps
-        xs = x
-        for _ in range(substeps):
-            k1 = f(xs, u, d, th)
-            k2 = f(xs + 0.5 * h * k1, u, d, th)
-            k3 = f(xs + 0.5 * h * k2, u, d, th)
-            k4 = f(xs + h * k3, u, d, th)
-            xs = xs + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        sub = _rk4_substeps(arm, dt, capacity)
+        x, u, d = ca.SX.sym("x", nx), ca.SX.sym("u", n), ca.SX.sym("d", n)
+        th, count = ca.SX.sym("theta", st.n_parameters), ca.SX.sym("n")
         z = ca.SX.sym("z", 0)
-        return ca.Function("plant_step", [x, z, u, d, th], [xs, z]), 0
+        step = ca.Function("plant_step", [x, z, u, d, th, count], [sub(x, u, d, th, count), z])
+        return step, 0, 1
     if integrator == "idas":
         F = arm.integrator(dt, parametric=True)
         xm, zm = ca.MX.sym("x", nx), ca.MX.sym("z", n)
         um, dm = ca.MX.sym("u", n), ca.MX.sym("d", n)
-        thm = ca.MX.sym("theta", st.n_parameters)
+        thm, none = ca.MX.sym("theta", st.n_parameters), ca.MX.sym("extra", 0)
         out = F(x0=xm, z0=zm, p=ca.vertcat(um, dm, thm))
-        return ca.Function("plant_step", [xm, zm, um, dm, thm], [out["xf"], out["zf"]]), n
+        step = ca.Function("plant_step", [xm, zm, um, dm, thm, none], [out["xf"], out["zf"]])
+        return step, n, 0
     raise InputError(f"integrator must be 'rk4' or 'idas', got {integrator!r}")
 
 
@@ -196,7 +249,10 @@ def compiled_loop(
     (n_m, K) the sensor's inputs (``sensor(q, m) -> q_measured``; none without one), ``p``
     the law's parameters followed by the plant's
     (:attr:`~hedgedyn.plant.HydraulicArm.parameter_vector`: the loop is cached on the plant's
-    structure and serves every plant of it); ``xa`` (., K) the augmented states after each
+    structure and serves every plant of it) and, for ``integrator="rk4"``, the number of RK4
+    substeps per sample (at most :func:`substep_capacity` of ``substeps``: the loop built for
+    ``substeps`` serves every count up to that, so a plant that needs another count reuses
+    it); ``xa`` (., K) the augmented states after each
     sample and ``log`` (n + n_log, K) the inputs and the law's log at each sample.
 
     ``jit``: compile the step (controller law + plant sample) to C with
@@ -216,7 +272,7 @@ def compiled_loop(
         float(dt),
         int(n_samples),
         integrator,
-        int(substeps),
+        substep_capacity(substeps) if integrator == "rk4" else 0,
         id(fn),
         use_jit,
         id(sensor),
@@ -228,7 +284,7 @@ def compiled_loop(
     n = arm.n_joints
     if law.n_u != n:
         raise InputError(f"the controller has {law.n_u} outputs, the plant {n} joints")
-    plant_step, nz = _plant_step(arm, dt, integrator, substeps)
+    plant_step, nz, n_extra = _plant_step(arm, dt, integrator, substep_capacity(substeps))
     ns, n_p = law.s0.size, law.p.size
     Sym = ca.MX if integrator == "idas" else ca.SX
     nx = arm.n_states
@@ -236,15 +292,15 @@ def compiled_loop(
     t, r, d = Sym.sym("t"), Sym.sym("r", 3 * n), Sym.sym("d", n)
     n_m = 0 if sensor is None else sensor.numel_in(1)
     n_theta = arm.structure.n_parameters
-    # p: the law's parameters, then the plant's (PlantStructure)
-    m, p = Sym.sym("m", n_m), Sym.sym("p", n_p + n_theta)
-    p_law, theta = p[:n_p], p[n_p:]
+    # p: the law's parameters, then the plant's (PlantStructure), then the RK4 substeps
+    m, p = Sym.sym("m", n_m), Sym.sym("p", n_p + n_theta + n_extra)
+    p_law, theta, extra = p[:n_p], p[n_p : n_p + n_theta], p[n_p + n_theta :]
     x, z, s = xa[:nx], xa[nx : nx + nz], xa[nx + nz :]
     y = arm.structure.outputs(x, theta)
     if sensor is not None:
         y = ca.vertcat(sensor(y[:n], m), y[n:])
     u, s_next, log = fn(s, t, r, y, p_law)
-    x_next, z_next = plant_step(x, z, u, d, theta)
+    x_next, z_next = plant_step(x, z, u, d, theta, extra)
     step = ca.Function(
         "closed_loop_step",
         [xa, t, r, d, m, p],
@@ -470,7 +526,10 @@ def _simulate_rk4(
     log_parts: list[NDArray[np.float64]] = []
     failure: SimulationError | None = None
     k0, segments = 0, 0
-    p_run = np.concatenate([law.p, plant.parameter_vector])  # the law's, then the plant's
+    # the law's parameters, then the plant's, then (rk4) the substeps per sample
+    p_run = np.concatenate(
+        [law.p, plant.parameter_vector, [float(per_sample)] if per_sample else []]
+    )
     budget.start()
     while k0 < total:
         m = min(segment, total - k0)
