@@ -17,7 +17,10 @@ CasADi's virtual machine) without Python in between. The plant sample is either
   are inside RK4's stability region at :math:`h = 0.5` ms (:math:`|h\lambda| < 1 < 2.78`);
   ``tests/test_simulation_rk4.py`` checks the trajectories and the Table 1 metrics against the
   IDAS loop within stated tolerances. A fixed-step method is what the paper's Simulink model
-  most likely used too.
+  most likely used too. The number of substeps is an input of the compiled loop (the loop
+  holds :func:`substep_capacity` conditional substeps and takes the first ``substeps``), so a
+  stiffer plant of the same structure, which :func:`stable_substeps` gives more, runs on the
+  loop already compiled.
 - ``integrator="idas"``: the same IDAS integrator as the sampled engine called inside the
   graph: the same numbers as the Python loop (to rounding), without Python overhead, but still
   bound by IDAS's restarts.
