@@ -38,6 +38,7 @@ __all__ = [
     "forward_kinematics",
     "inverse_kinematics",
     "jacobian",
+    "joint_frames",
 ]
 
 
@@ -135,6 +136,73 @@ def forward_kinematics(q: ArrayLike) -> NDArray[np.float64]:
     T[..., 2, 3] = _L1 + _L2 * np.sin(q2) + _L3 * np.sin(q23) + _L4 * s234
     T[..., 3, 3] = 1.0
     return T
+
+
+def joint_frames(q: ArrayLike) -> NDArray[np.float64]:
+    """Homogeneous transforms of every joint's frame and of the tool frame, in the base frame.
+
+    Frame ``i`` (0-based, ``i < 4``) is the frame of joint :math:`i+1` *after* its rotation, its
+    :math:`z` axis along the joint axis: :math:`R_z(\\q_1)`, then
+    :math:`R_z(\\q_1)\\,T_z(L_1)\\,R_x(\\pi/2)\\,R_z(\\q_2)`, and so on along Eq. (2);
+    the last is the tool frame, :func:`forward_kinematics`. These are the frames of the
+    packaged URDF's links ``link1`` ... ``link4`` and ``tool`` (Pinocchio's joint placements
+    ``data.oMi[1:5]`` and the ``tool`` frame). Their origins are the points a drawing of the arm
+    joins: the foot of joint 1, the joint-2, joint-3 and joint-4 axes, and the tool point at the
+    far end of the last link (the trimming head, whose tip it is).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,) or (N, 4)
+        Joint angles in rad.
+
+    Returns
+    -------
+    numpy.ndarray, shape (5, 4, 4) or (N, 5, 4, 4)
+        The five transforms; ``[..., :3, 3]`` are the origins (m).
+
+    Raises
+    ------
+    ValueError
+        If ``q`` has the wrong shape or is not finite.
+    TypeError
+        If ``q`` is not numeric.
+
+    Examples
+    --------
+    >>> from hedgedyn.kinematics import joint_frames
+    >>> joint_frames([0.0, 0.0, 0.0, 0.0])[:, :3, 3]  # the stretched arm's joints and tip
+    array([[0.   , 0.   , 0.   ],
+           [0.   , 0.   , 0.3  ],
+           [1.19 , 0.   , 0.3  ],
+           [2.227, 0.   , 0.3  ],
+           [2.557, 0.   , 0.3  ]])
+    """
+    qa = _as_joint_array(q)
+    q1, q2, q3, q4 = np.moveaxis(qa, -1, 0)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    out = np.zeros((*qa.shape[:-1], 5, 4, 4))
+    out[..., :, 3, 3] = 1.0
+    # joint 1: Rz(q1) about the vertical base axis
+    out[..., 0, 0, 0], out[..., 0, 0, 1] = c1, -s1
+    out[..., 0, 1, 0], out[..., 0, 1, 1] = s1, c1
+    out[..., 0, 2, 2] = 1.0
+    # joints 2-4 and the tool lie in the vertical arm plane: rotation Rz(q1) Rx(pi/2) Rz(phi)
+    # with phi the sum of the pitch angles so far; origins at horizontal reach r, height h
+    phi = np.zeros_like(q1)
+    r = np.zeros_like(q1)
+    h = np.full_like(q1, _L1)
+    for i, (angle, length) in enumerate(((q2, _L2), (q3, _L3), (q4, _L4), (None, None)), 1):
+        if angle is not None:
+            phi = phi + angle
+        cp, sp = np.cos(phi), np.sin(phi)
+        out[..., i, 0, 0], out[..., i, 0, 1], out[..., i, 0, 2] = c1 * cp, -c1 * sp, s1
+        out[..., i, 1, 0], out[..., i, 1, 1], out[..., i, 1, 2] = s1 * cp, -s1 * sp, -c1
+        out[..., i, 2, 0], out[..., i, 2, 1] = sp, cp
+        out[..., i, 0, 3], out[..., i, 1, 3], out[..., i, 2, 3] = c1 * r, s1 * r, h
+        if length is not None:
+            r = r + length * cp
+            h = h + length * sp
+    return out
 
 
 def jacobian(q: ArrayLike) -> NDArray[np.float64]:

@@ -27,6 +27,7 @@ from hedgedyn.kinematics import (
     forward_kinematics,
     inverse_kinematics,
     jacobian,
+    joint_frames,
 )
 
 L1, L2, L3, L4 = LINK_LENGTHS
@@ -106,6 +107,23 @@ def test_fk_equals_pinocchio_and_yourdfpy(pin_model, urdf) -> None:
         np.testing.assert_allclose(
             T, urdf.get_transform("tool", "base_link"), rtol=0, atol=TOL_POSE
         )
+
+
+def test_joint_frames_equal_pinocchios_joint_and_tool_placements(pin_model) -> None:
+    # Oracle: Pinocchio's placements of the URDF's four joints (data.oMi[1:5], each after its
+    # rotation) and of its tool frame.
+    model, data, tool = pin_model
+    F = joint_frames(Q_RANDOM)
+    assert F.shape == (len(Q_RANDOM), 5, 4, 4)
+    for Fi, q in zip(F, Q_RANDOM, strict=True):
+        pin.framesForwardKinematics(model, data, q)
+        for i in range(4):
+            np.testing.assert_allclose(Fi[i], data.oMi[i + 1].homogeneous, rtol=0, atol=TOL_POSE)
+        np.testing.assert_allclose(Fi[4], data.oMf[tool].homogeneous, rtol=0, atol=TOL_POSE)
+    np.testing.assert_array_equal(joint_frames(Q_RANDOM[3]), F[3])  # one pose, shape (5, 4, 4)
+    np.testing.assert_allclose(F[:, 4], forward_kinematics(Q_RANDOM), rtol=0, atol=TOL_POSE)
+    with raises(ValueError, match="q"):
+        joint_frames(np.zeros(3))
 
 
 def test_fk_equals_dh_product_and_is_vectorised() -> None:

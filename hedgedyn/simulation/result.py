@@ -7,14 +7,17 @@ along the first axis and ``len(t)`` rows; per-joint arrays have ``n_joints`` col
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn.errors import IncompleteRunError, InputError
+from hedgedyn.simulation import animation
 from hedgedyn.simulation.metrics import MetricError, TrackingMetrics, tracking_metrics
 
 if TYPE_CHECKING:
@@ -262,6 +265,71 @@ class SimulationResult:
         fig.suptitle(f"{label} ({self.stats.get('engine', '')})")
         fig.tight_layout()
         return fig
+
+    def animate(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        fps: float = 20.0,
+        speed: float = 1.0,
+        show_reference: bool = True,
+        view: str | Sequence[float] = "iso",
+        time: float | None = None,
+        dpi: float = 100.0,
+    ) -> Path:
+        """Write the arm following this run: ``.gif``, ``.mp4``, one frame ``.png``, or an
+        interactive 3-D view ``.html`` (:func:`hedgedyn.simulation.animation.animate`).
+
+        Each frame draws the arm's joint frames and the trimming head at the run's angles,
+        the reference pose as a ghost, the time and each joint's tracking error. A run of
+        ``D`` seconds has ``floor(D * fps / speed) + 1`` frames, frame ``k`` at run time
+        ``t[0] + k * speed / fps``.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file; the suffix picks the kind. Its folder must exist.
+        fps : float
+            Frames per second of playback.
+        speed : float
+            Seconds of the run per second of playback (0.5: slow motion).
+        show_reference : bool
+            Draw the reference as a ghost (ignored for an open-loop run).
+        view : str or (float, float)
+            ``"iso"``, ``"front"``, ``"side"``, ``"top"`` or (elevation, azimuth) in degrees.
+        time : float, optional
+            The run time a ``.png`` shows and the ``.html`` view opens at; by default the
+            frame where the tool tip is farthest from the reference's.
+        dpi : float
+            Resolution of the raster outputs.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            On an unknown suffix, a missing folder or a bad option (the value named).
+        hedgedyn.errors.MissingDependencyError
+            For ``.mp4`` without ``ffmpeg`` on ``PATH``.
+
+        Examples
+        --------
+        >>> res.animate("run.gif", fps=10, speed=2.0)  # doctest: +SKIP
+        >>> res.animate("run.html")  # doctest: +SKIP
+        """
+        return animation.animate(
+            self,
+            path,
+            fps=fps,
+            speed=speed,
+            show_reference=show_reference,
+            view=view,
+            time=time,
+            dpi=dpi,
+        )
 
     def metrics(self, *, band: float = 0.01, partial: bool = False) -> TrackingMetrics:
         """Tracking metrics of the run (Table 1: MAE, RMSE; see :mod:`.metrics`).
