@@ -27,6 +27,7 @@ __all__ = [
     "check_output_dir",
     "check_output_path",
     "json_text",
+    "make_output_dir",
     "strict_json",
     "write_json",
     "write_text",
@@ -122,6 +123,25 @@ def check_output_dir(path: str | os.PathLike[str], *, what: str = "output folder
         where = "" if probe == target else f": {str(probe)!r}"
         raise InputError(f"{what} {str(target)!r}{where} is not a directory")
     _probe_writable(probe, target, what)
+    return target
+
+
+def make_output_dir(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
+    """Create the folder ``path`` (and its parents) if it does not exist; return it.
+
+    For writers that need the folder before their first file (:func:`atomic_write` creates
+    the folder of the file it writes by itself).
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        Naming the user's path and the reason.
+    """
+    target = check_output_dir(path, what=what)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{what} {str(target)!r}: {exc.strerror or exc}") from None
     return target
 
 

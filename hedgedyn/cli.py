@@ -27,6 +27,7 @@ from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
 from hedgedyn.errors import HedgedynError, InputError
 from hedgedyn.paper import anfis as paper_anfis
 from hedgedyn.paper import calibration
+from hedgedyn.paper.animations import ANIMATION_FORMATS, check_animations, save_animations
 from hedgedyn.paper.data import CASES, CONTROLLERS, T_FINAL
 from hedgedyn.paper.extended import (
     EXTENDED_CONTROLLERS,
@@ -91,6 +92,10 @@ def _check_table1_outputs(args: argparse.Namespace) -> None:
     if args.figures:
         figure_paths(args.figures, case=args.case, formats=_figure_formats(args.figure_formats))
         check_output_dir(args.figures, what="--figures folder")
+    if args.animate:
+        check_animations(
+            args.animate, case=args.case, controllers=CONTROLLERS, fmt=args.animate_format
+        )
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -125,14 +130,22 @@ def _table1(args: argparse.Namespace) -> int:
         sys.stdout.write(json_text(to_json(result)))
     elif args.json:
         print(f"wrote {write_json(result, args.json)}")
-    if not result.runs and (args.figures or args.timeseries):
-        print("no figures or time series written: no controller's run succeeded", file=sys.stderr)
+    if not result.runs and (args.figures or args.timeseries or args.animate):
+        print(
+            "no figures, time series or animations written: no controller's run succeeded",
+            file=sys.stderr,
+        )
     elif result.runs:
         if args.timeseries:
             print(f"wrote {write_timeseries(result, args.timeseries)}")
         if args.figures:
             formats = _figure_formats(args.figure_formats)
             for path in save_figures(result.runs, args.figures, case=args.case, formats=formats):
+                print(f"wrote {path}")
+        if args.animate:
+            for path in save_animations(
+                result.runs, args.animate, case=args.case, fmt=args.animate_format
+            ):
                 print(f"wrote {path}")
     return 0 if not result.failed else 1
 
@@ -158,7 +171,11 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _table1_extended(args: argparse.Namespace) -> int:
-    for flag, bad in (("--initial zero", args.initial != "rest"), ("--figures", args.figures)):
+    for flag, bad in (
+        ("--initial zero", args.initial != "rest"),
+        ("--figures", args.figures),
+        ("--animate", args.animate),
+    ):
         if bad:
             raise InputError(f"{flag} is not available with --extended (runs start at rest)")
     if args.retrain:
@@ -459,6 +476,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=",".join(FORMATS),
         metavar="LIST",
         help=f"comma-separated formats of --figures, of {', '.join(FORMATS)}",
+    )
+    p.add_argument(
+        "--animate",
+        metavar="DIR",
+        help="write an animation of each controller's run into DIR (files "
+        "animation_CASE_CONTROLLER.FORMAT: the arm, the reference as a ghost, the errors)",
+    )
+    p.add_argument(
+        "--animate-format",
+        choices=ANIMATION_FORMATS,
+        default="gif",
+        help="format of --animate (mp4 needs ffmpeg on PATH; html: an interactive 3-D view)",
     )
     p.add_argument(
         "--initial",

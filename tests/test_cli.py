@@ -130,6 +130,31 @@ def test_table1_writes_figures(tmp_path) -> None:
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_table1_writes_one_animation_per_controller(tmp_path, monkeypatch, capsys) -> None:
+    from PIL import Image
+
+    from hedgedyn.paper.data import CONTROLLERS
+    from hedgedyn.simulation import animation
+
+    out = tmp_path / "anim"  # created
+    args = ["table1", "--t-final", "0.06", "--no-progress", "--no-error-check"]
+    assert main([*args, "--animate", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in CONTROLLERS:
+        path = out / f"animation_top_{name}.gif"
+        assert f"wrote {path}" in printed
+        with Image.open(path) as im:  # 0.06 s at 20 frames per second: 2 frames
+            assert im.format == "GIF" and im.n_frames == 2
+    assert main([*args, "--case", "side", "--animate", str(out), "--animate-format", "html"]) == 0
+    html = sorted(p.name for p in out.glob("*.html"))
+    assert html == sorted(f"animation_side_{name}.html" for name in CONTROLLERS)
+    # MP4 without ffmpeg: refused before anything runs, in one line
+    monkeypatch.setattr(animation.shutil, "which", lambda name: None)
+    _refuse_to_run(monkeypatch)
+    assert main([*args, "--animate", str(out), "--animate-format", "mp4"]) == 2
+    assert "needs the ffmpeg program on PATH" in _one_error_line(capsys.readouterr().err)
+
+
 def test_table1_failed_runs_exit_with_status_one(tmp_path, capsys) -> None:
     # The zero initial state is outside the cylinders' strokes: every run fails (status 1).
     assert main(["table1", "--initial", "zero", "--t-final", "0.01", "--no-progress"]) == 1
@@ -137,7 +162,7 @@ def test_table1_failed_runs_exit_with_status_one(tmp_path, capsys) -> None:
     # ... and then there is nothing to plot: said on stderr, still status 1.
     args = ["table1", "--initial", "zero", "--t-final", "0.01", "--figures", str(tmp_path)]
     assert main([*args, "--no-progress"]) == 1
-    assert "no figures or time series written" in capsys.readouterr().err
+    assert "no figures, time series or animations written" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 
@@ -378,6 +403,8 @@ def _refuse_to_run(monkeypatch) -> None:
         (["table1", "--timeseries", "{file}/ts.parquet"], "{file}/ts.parquet"),
         (["table1", "--figures", "{file}"], "{file}"),
         (["table1", "--figures", "{proc}/figs"], "{proc}/figs"),
+        (["table1", "--animate", "{file}"], "{file}"),
+        (["table1", "--animate", "{proc}/anim"], "{proc}/anim"),
         (["train-anfis", "--out", "{file}"], "{file}"),
         (["train-anfis", "--out", "{proc}/nets"], "{proc}/nets"),
         (["sweep", "--out", "{proc}/r.parquet"], "{proc}/r.parquet"),

@@ -121,6 +121,16 @@ def test_item5_check_output_dir_refuses_files_and_unwritable_places(tmp_path) ->
         _io.check_output_dir("/proc/hedgedyn-figs", what="figures folder")
 
 
+def test_make_output_dir_creates_the_folder_or_names_the_users_path(tmp_path) -> None:
+    deep = tmp_path / "anim" / "top"
+    assert _io.make_output_dir(deep, what="animations folder") == deep and deep.is_dir()
+    assert _io.make_output_dir(deep) == deep  # an existing folder is fine
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    with raises(InputError, match=f"animations folder {str(f / 'sub')!r}.*not a directory"):
+        _io.make_output_dir(f / "sub", what="animations folder")
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
 def test_item5_read_only_folder_is_refused(tmp_path) -> None:  # pragma: no cover - non-root
     ro = tmp_path / "ro"

@@ -77,6 +77,7 @@ __all__ = [
     "frame_times",
     "html_data",
     "html_view",
+    "require_ffmpeg",
 ]
 
 #: The file types :func:`animate` writes, by suffix.
@@ -436,12 +437,19 @@ def _write_gif(tmp: Path, drawing: _Drawing) -> None:
     )
 
 
-def _ffmpeg(path: Path) -> str:
+def require_ffmpeg(path: str | os.PathLike[str]) -> str:
+    """The ``ffmpeg`` program on ``PATH`` that writes the MP4 file ``path``.
+
+    Raises
+    ------
+    hedgedyn.errors.MissingDependencyError
+        If there is none (the message names ``path`` and what to do).
+    """
     exe = shutil.which("ffmpeg")
     if exe is None:
         raise MissingDependencyError(
-            f"writing {str(path)!r} (MP4) needs the ffmpeg program on PATH, and there is none: "
-            "install ffmpeg (e.g. 'apt-get install ffmpeg' or 'conda install ffmpeg'), or "
+            f"writing {str(Path(path))!r} (MP4) needs the ffmpeg program on PATH, and there is "
+            "none: install ffmpeg (e.g. 'apt-get install ffmpeg' or 'conda install ffmpeg'), or "
             "write a .gif instead"
         )
     return exe
@@ -545,7 +553,7 @@ def animate(
     dpi = _positive(dpi, "dpi", "dots per inch")
     if not isinstance(show_reference, (bool, np.bool_)):
         raise InputTypeError(f"show_reference must be True or False, got {show_reference!r}")
-    exe = _ffmpeg(target) if suffix == ".mp4" else ""
+    exe = require_ffmpeg(target) if suffix == ".mp4" else ""
     af = animation_frames(result, fps=fps, speed=speed, show_reference=show_reference)
     k = _chosen_frame(af, time)
     if suffix == ".png":
