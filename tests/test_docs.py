@@ -52,13 +52,15 @@ def test_item16_toctrees_are_curated_not_globbed() -> None:
     assert root[0] == "tutorials/getting_started"  # getting started first
     assert root[1:3] == ["tutorials/index", "theory/index"]
     tutorials, _ = _toctree(TUTORIALS / "index.rst")
-    # learning order: start, the arm's geometry, then open loop before closed loop, the fuzzy
+    # learning order: start, the arm's geometry, then open loop before closed loop (and seeing
+    # it move), the fuzzy
     # and ANFIS libraries, your own controller, studies of many runs
     assert tutorials == [
         "getting_started",
         "kinematics",
         "open_loop",
         "closed_loop",
+        "animation",
         "fuzzy",
         "anfis",
         "custom_controller",

@@ -82,6 +82,7 @@ def save_animations(
     fmt: str = "gif",
     fps: float = 20.0,
     speed: float = 1.0,
+    dpi: float = 100.0,
 ) -> list[Path]:
     """Write one animation per controller into ``directory`` (created if needed).
 
@@ -97,6 +98,8 @@ def save_animations(
         What to write (:mod:`hedgedyn.simulation.animation`).
     fps, speed : float
         Frames per second of playback, seconds of the run per second of playback.
+    dpi : float
+        Resolution of a GIF or MP4 (dots per inch of a 4.8 x 3.6 inch frame).
 
     Returns
     -------
@@ -119,6 +122,6 @@ def save_animations(
     paths = check_animations(directory, case=case, controllers=results, fmt=fmt)
     make_output_dir(directory, what="animations folder")
     return [
-        results[name].animate(path, fps=fps, speed=speed, show_reference=True)
+        results[name].animate(path, fps=fps, speed=speed, show_reference=True, dpi=dpi)
         for name, path in paths.items()
     ]
