@@ -10,6 +10,8 @@ and :meth:`hedgedyn.simulation.SimulationResult.animate`:
 - ``docs/_static/animation_top_PID.png`` (the getting-started page): the PID run's frame
   where the cutter-bar tip is farthest from the reference's.
 
+It prints, for each run, the largest distance of the tip from the reference's over the frames.
+
 Usage::
 
     python benchmarks/gallery.py
@@ -21,6 +23,7 @@ from pathlib import Path
 
 import hedgedyn as hd
 from hedgedyn.paper.animations import save_animations
+from hedgedyn.simulation.animation import animation_frames
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 FPS, SPEED, DPI = 5.0, 2.0, 60.0
@@ -38,6 +41,12 @@ def main() -> int:
         if not res.success:
             raise RuntimeError(f"{name}: the run failed ({res.message}); nothing drawn")
         runs[name] = res
+        af = animation_frames(res, fps=FPS, speed=SPEED)
+        k = int(af.tip_error.argmax())
+        print(
+            f"{name}: the cutter-bar tip is at most {af.tip_error[k] * 1e3:.1f} mm from the "
+            f"reference's (at t = {af.t[k]:.2f} s, over the {af.n_frames} frames)"
+        )
     for path in save_animations(
         runs, DOCS / "reproduction", case=case, fps=FPS, speed=SPEED, dpi=DPI
     ):

@@ -13,6 +13,7 @@ import json
 import math
 import re
 import shutil
+import subprocess
 
 import numpy as np
 import pinocchio as pin
@@ -196,6 +197,37 @@ def test_html_view_is_self_contained_and_embeds_the_frames(wide, tmp_path) -> No
     np.testing.assert_allclose(data["t"], af.t, atol=1e-9, rtol=0)
     np.testing.assert_allclose(data["e"], af.error * 1e3, atol=1e-4, rtol=0)
     assert f'value="{af.frame_at(0.4)}"' in text and "let elev = 0, azim = 0" in text
+
+
+_DOM_STUB = """
+const calls = {arc: 0, lineTo: 0, moveTo: 0};
+const ctx = new Proxy({}, {
+  get: (o, k) => (k in calls) ? (...a) => { calls[k]++; } : (k in o ? o[k] : () => {}),
+  set: (o, k, v) => { o[k] = v; return true; }});
+const el = () => ({width: 720, height: 480, value: 0, textContent: "",
+                   getContext: () => ctx, addEventListener: () => {}});
+const els = {};
+const document = {getElementById: id => (els[id] = els[id] || el())};
+const window = {addEventListener: () => {}};
+"""
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="node is not on PATH")
+def test_html_script_runs_and_reports_the_opening_frame(wide, tmp_path) -> None:
+    # The page's own script, run by Node.js against a stub canvas: it draws the five points
+    # of the chain and writes the opening frame's time and errors.
+    af = anim.animation_frames(wide, fps=10.0)
+    text = anim.html_view(af, start=4)
+    script = re.search(r"<script>\n(.*)</script>", text, flags=re.DOTALL).group(1)
+    js = tmp_path / "page.js"
+    js.write_text(_DOM_STUB + script + "console.log(calls.arc, els.info.textContent);\n")
+    out = subprocess.run(
+        ["node", str(js)], capture_output=True, text=True, timeout=60, check=True
+    ).stdout
+    assert out.startswith("5 ")  # one marker per joint frame and the tip
+    assert f"t = {af.t[4]:.3f} s   frame 4 of {af.n_frames - 1}" in out
+    assert f"q1 {af.error[4, 0] * 1e3:+.2f}" in out
+    assert f"tip off by {af.tip_error[4] * 1e3:.2f} mm" in out
 
 
 def test_html_title_cannot_close_the_script(wide) -> None:

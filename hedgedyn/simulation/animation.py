@@ -11,8 +11,8 @@
   the page, no external script, style sheet or URL: it opens offline), with a slider that
   scrubs through the run, a play button and drag-to-rotate.
 
-Each frame draws the arm as the chain of its joint frames (:func:`hedgedyn.kinematics.
-joint_frames`): the foot of joint 1, the joint-2, joint-3 and joint-4 axes, and the tool
+Each frame draws the arm as the chain of its joint frames
+(:func:`hedgedyn.kinematics.joint_frames`): the foot of joint 1, the joint-2, joint-3 and joint-4 axes, and the tool
 point, the tip of the trimming head (its last link, drawn thicker). The reference pose at the
 same time is drawn as a grey ghost, the tool tip's path so far as a trail, and the frame
 carries the time, each joint's tracking error ``q_ref - q`` (mrad) and the tip's distance from
