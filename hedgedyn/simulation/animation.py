@@ -12,11 +12,11 @@
   scrubs through the run, a play button and drag-to-rotate.
 
 Each frame draws the arm as the chain of its joint frames
-(:func:`hedgedyn.kinematics.joint_frames`): the foot of joint 1, the joint-2, joint-3 and joint-4 axes, and the tool
-point, the tip of the trimming head (its last link, drawn thicker). The reference pose at the
-same time is drawn as a grey ghost, the tool tip's path so far as a trail, and the frame
-carries the time, each joint's tracking error ``q_ref - q`` (mrad) and the tip's distance from
-the reference's tip (mm).
+(:func:`hedgedyn.kinematics.joint_frames`): the foot of joint 1, the joint-2, joint-3 and
+joint-4 axes, and the tool point, the tip of the trimming head (its last link, drawn
+thicker). The reference pose at the same time is drawn as a grey ghost, the tool tip's path so
+far as a trail, and the frame carries the time, each joint's tracking error ``q_ref - q``
+(mrad) and the tip's distance from the reference's tip (mm).
 
 What is drawn is computed first, as arrays (:func:`animation_frames`, an
 :class:`AnimationFrames`), then drawn, so the geometry of every frame can be inspected and
