@@ -135,6 +135,19 @@ def test_open_loop_run_has_no_ghost(wide, tmp_path) -> None:
     assert af_no.points_ref is None
 
 
+def test_a_failed_run_is_drawn_up_to_where_it_stopped_and_says_so(wide) -> None:
+    kept = 301
+    res = dataclasses.replace(
+        wide,
+        **{f: getattr(wide, f)[:kept] for f in ("t", "q", "qd", "q_ref", "qd_ref", "u", "x")},
+        success=False,
+        message="stopped",
+    )
+    af = anim.animation_frames(res, fps=10.0)
+    assert af.n_frames == 4 and af.t[-1] == pytest.approx(0.3)
+    assert af.title == "test-law (run failed at t = 0.300 s)"
+
+
 # ---------------------------------------------------------------------------- frame times
 @pytest.mark.parametrize(
     ("duration", "fps", "speed"),
@@ -241,7 +254,16 @@ def test_html_title_cannot_close_the_script(wide) -> None:
 @pytest.mark.timeout(120)
 def test_mp4_with_ffmpeg(wide, tmp_path) -> None:
     path = wide.animate(tmp_path / "run.mp4", fps=5.0, dpi=30)
-    assert path.read_bytes()[4:8] == b"ftyp"
+    assert path.read_bytes()[4:8] == b"ftyp"  # an MP4 (ISO base media) file
+    if shutil.which("ffprobe"):  # installed with ffmpeg: count the frames it decodes
+        probe = ["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0"]
+        probe += ["-show_entries", "stream=nb_read_frames,r_frame_rate", "-of", "csv=p=0"]
+        out = subprocess.run(
+            [*probe, str(path)], capture_output=True, text=True, timeout=60, check=True
+        ).stdout.strip()
+        rate, frames = out.split(",")
+        assert int(frames) == anim.animation_frames(wide, fps=5.0).n_frames == 4
+        assert rate == "5/1"
 
 
 def test_mp4_without_ffmpeg_says_so(wide, tmp_path, monkeypatch) -> None:

@@ -20,10 +20,13 @@
 
 - :mod:`~hedgedyn.paper.extended`: Table 1 extended with FF+PID and NMPC, and the model-error
   table;
-- :mod:`~hedgedyn.paper.figures`: Figures 10 and 11.
+- :mod:`~hedgedyn.paper.figures`: Figures 10 and 11;
+- :mod:`~hedgedyn.paper.animations`: an animation of the arm per controller
+  (``hedgedyn table1 --animate DIR``).
 """
 
 from hedgedyn.paper.anfis import DEFAULT_SOURCE, anfis_pid_schedule, train_networks
+from hedgedyn.paper.animations import save_animations
 from hedgedyn.paper.calibration import calibrate, calibration_study
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, initial_state, reference
 from hedgedyn.paper.controllers import controller
@@ -82,6 +85,7 @@ __all__ = [
     "run_extended",
     "run_model_error",
     "run_table1",
+    "save_animations",
     "save_figures",
     "to_json",
     "train_networks",

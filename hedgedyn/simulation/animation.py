@@ -184,7 +184,8 @@ class AnimationFrames:
     speed : float
         Seconds of the run per second of playback.
     title : str
-        What the frames are labelled with (the controller's name).
+        What the frames are labelled with: the controller's name, and the time a failed run
+        stopped at.
     """
 
     t: NDArray[np.float64]
@@ -309,7 +310,8 @@ def animation_frames(
         frames_ref=None if q_ref is None else joint_frames(q_ref),
         fps=fps,
         speed=speed,
-        title=result.controller or "open loop",
+        title=(result.controller or "open loop")
+        + ("" if result.success else f" (run failed at t = {float(t[-1]):.3f} s)"),
     )
 
 
