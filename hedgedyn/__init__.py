@@ -25,6 +25,7 @@ from hedgedyn._resources import urdf_path
 from hedgedyn._version import __version__
 from hedgedyn.anfis import Anfis
 from hedgedyn.errors import HedgedynError, InputError, SimulationError
+from hedgedyn.fmu import export_fmu
 from hedgedyn.fuzzy import read_fis, write_fis
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
@@ -37,6 +38,7 @@ __all__ = [
     "SimulationError",
     "SimulationResult",
     "__version__",
+    "export_fmu",
     "paper",
     "read_fis",
     "simulate",

@@ -25,8 +25,10 @@ from hedgedyn._io import write_json as write_json_file
 from hedgedyn._version import __version__
 from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
 from hedgedyn.errors import HedgedynError, InputError
+from hedgedyn.fmu import check_fmi_version, export_fmu
 from hedgedyn.paper import anfis as paper_anfis
 from hedgedyn.paper import calibration
+from hedgedyn.paper.cases import reference
 from hedgedyn.paper.data import CASES, CONTROLLERS, T_FINAL
 from hedgedyn.paper.extended import (
     EXTENDED_CONTROLLERS,
@@ -45,6 +47,8 @@ from hedgedyn.paper.table1 import (
     write_json,
     write_timeseries,
 )
+from hedgedyn.params import load_params
+from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES
 from hedgedyn.simulation.accuracy import RTOL
 from hedgedyn.studies import robustness, sensitivity
@@ -373,6 +377,23 @@ def _sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- export-fmu
+def _export_fmu(args: argparse.Namespace) -> int:
+    check_fmi_version(args.fmi)
+    check_output_path(args.out, what="--out FMU file")
+    arm = HydraulicArm.default(
+        params=None if args.params is None else load_params(args.params),
+        cylinder_model=args.cylinder_model,
+        valve_model=args.valve_model,
+    )
+    path = export_fmu(arm, args.out, q0=reference(args.case).q0, fmi_version=args.fmi)
+    print(
+        f"wrote {path}: FMI 2.0 model exchange, {arm.n_states} states, "
+        f"{len(arm.parameter_names)} parameters, at rest at the start of the {args.case} case"
+    )
+    return 0
+
+
 # ---------------------------------------------------------------------------- parser
 def _add_sweep_arguments(parser: argparse.ArgumentParser, *, with_out: bool = True) -> None:
     parser.add_argument(
@@ -634,6 +655,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the validation points")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_train_anfis)
+
+    p = sub.add_parser(
+        "export-fmu",
+        help="write the plant as an FMI 2.0 model-exchange FMU (hedgedyn.fmu)",
+        formatter_class=_Formatter,
+    )
+    p.add_argument("--out", required=True, metavar="PATH", help="the .fmu file to write")
+    p.add_argument(
+        "--cylinder-model",
+        choices=("load-pressure", "two-chamber"),
+        default="load-pressure",
+        help="actuator model (HydraulicArm.default)",
+    )
+    p.add_argument(
+        "--valve-model",
+        choices=("linear", "orifice"),
+        default=None,
+        help="valve model (default: linear for load-pressure, orifice for two-chamber)",
+    )
+    p.add_argument(
+        "--params", metavar="FILE", default=None, help="hydraulic parameters, a TOML file"
+    )
+    p.add_argument("--fmi", default="2", metavar="VERSION", help="FMI version (2 only)")
+    p.add_argument(
+        "--case",
+        choices=CASES,
+        default="top",
+        help="start at rest at the start of this case's trajectory (top: Eq. 6, side: Eq. 7)",
+    )
+    p.set_defaults(func=_export_fmu)
     return parser
 
 
