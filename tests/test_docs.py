@@ -64,6 +64,7 @@ def test_item16_toctrees_are_curated_not_globbed() -> None:
         "custom_controller",
         "model_based",
         "parametric",
+        "fmu",
         "sweep",
         "calibration",
     ]
