@@ -9,12 +9,18 @@ its own CVode; the trajectory must be hedgedyn's IDAS run of the same plant and 
 from __future__ import annotations
 
 import ctypes
+import os
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+import fmpy
 import numpy as np
 import pytest
+from fmpy import extract, read_model_description
+from fmpy.build import build_platform_binary
+from fmpy.fmi2 import FMU2Model
+from fmpy.validation import validate_fmu
 
 import hedgedyn as hd
 from hedgedyn.cli import main
@@ -22,11 +28,6 @@ from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.fmu import check_fmi_version, export_fmu, fmu_variables
 from hedgedyn.pinocchio_loop import PinocchioHydraulicArm
 from hedgedyn.plant import IdasOptions
-
-fmpy = pytest.importorskip("fmpy")
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Model  # noqa: E402
-from fmpy.validation import validate_fmu  # noqa: E402
 
 #: The start of the paper's Eq. (6) (the "top" case).
 Q0 = hd.paper.reference("top").q0
@@ -265,7 +266,6 @@ def test_the_fmu_refuses_a_parameter_outside_its_domain(fmu) -> None:
 @pytest.mark.timeout(240)
 def test_the_sources_build_with_fmpy_and_give_the_same_derivatives(tmp_path) -> None:
     # what an importer on another platform does: build the binary from sources/
-    build = pytest.importorskip("fmpy.build")
     arm = hd.HydraulicArm.default()
     path = export_fmu(arm, tmp_path / "src.fmu", q0=Q0, binary=False)
     assert not any(n.startswith("binaries/") for n in zipfile.ZipFile(path).namelist())
@@ -273,9 +273,9 @@ def test_the_sources_build_with_fmpy_and_give_the_same_derivatives(tmp_path) -> 
     unzipped = tmp_path / "unzipped"
     extract(str(path), str(unzipped))
     try:
-        build.build_platform_binary(str(unzipped))
-    except (OSError, RuntimeError) as exc:  # e.g. no cmake on this machine
-        pytest.skip(f"FMPy could not build from sources here: {exc}")
+        build_platform_binary(str(unzipped))
+    except FileNotFoundError as exc:  # no cmake program (the cmake package comes with fmpy)
+        pytest.skip(f"FMPy cannot build from sources here: {exc}")
     md = read_model_description(str(unzipped))
     x0, u0 = arm.equilibrium(Q0)
     out = fmpy.simulate_fmu(
@@ -333,6 +333,9 @@ def test_the_cli_writes_the_fmu_of_the_api(tmp_path, arm, capsys) -> None:
     line = capsys.readouterr().out.strip()
     assert line.startswith(f"wrote {out}: FMI 2.0 model exchange, 12 states, 134 parameters")
     assert validate_fmu(str(out)) == []
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # the output helper's permissions
     api = export_fmu(arm, tmp_path / "api.fmu", q0=Q0)
     md = zipfile.ZipFile(out).read("modelDescription.xml")
     assert md == zipfile.ZipFile(api).read("modelDescription.xml")  # same plant, same GUID
