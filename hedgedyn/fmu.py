@@ -1,9 +1,9 @@
 """The plant as a Functional Mock-up Unit: FMI 2.0 model exchange, C sources included.
 
 :func:`export_fmu` writes the explicit ODE of a :class:`~hedgedyn.plant.HydraulicArm`,
-:math:`\\dot x = f(x, u, \\theta)` (:attr:`~hedgedyn.plant.PlantStructure.rates`: the
-algebraic equation of the accelerations is solved inside it), as an FMU that any FMI 2.0
-importer can simulate with its own integrator:
+:math:`\\dot x = f(x, u, \\theta)` (:attr:`~hedgedyn.plant.HydraulicArm.rates_function`,
+with the parameters as an input: the algebraic equation of the accelerations is solved inside
+it), as an FMU that any FMI 2.0 importer can simulate with its own integrator:
 
 * **states** the plant's state ``q1..q4`` (rad), ``qd1..qd4`` (rad/s) and ``tau1..tau4``
   (N m, the pressure torques of the load-pressure model) or ``p1_1..p1_4``, ``p2_1..p2_4``
