@@ -392,6 +392,8 @@ def _compile(tmp: Path, identifier: str, sources: list[str]) -> bytes:
             "one, or pass binary=False for an FMU with the C sources alone"
         )
     lib = tmp / f"{identifier}.so"
+    # not hedgedyn._jit.JIT_FLAGS: with -ffinite-math-only the wrapper's isfinite checks of the
+    # derivatives and of the values set could be compiled away
     cmd = [cc, "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-o", str(lib)]
     cmd += [str(tmp / s) for s in sources] + ["-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)

@@ -24,7 +24,7 @@ from fmpy.validation import validate_fmu
 
 import hedgedyn as hd
 from hedgedyn.cli import main
-from hedgedyn.errors import InputError, InputTypeError
+from hedgedyn.errors import CompilerError, InputError, InputTypeError
 from hedgedyn.fmu import check_fmi_version, export_fmu, fmu_variables
 from hedgedyn.pinocchio_loop import PinocchioHydraulicArm
 from hedgedyn.plant import IdasOptions
@@ -223,6 +223,22 @@ def test_derivatives_and_pressures_are_the_plants(plant, fmu, tmp_path) -> None:
         inst.freeInstance()
 
 
+def test_a_non_finite_derivative_is_an_error_with_its_time(plant, fmu, tmp_path, capsys) -> None:
+    inst, _ = _instance(fmu, tmp_path)
+    nx = plant.n_states
+    try:
+        x = plant.equilibrium(Q0)[0]
+        x[nx - 1] = np.inf  # a pressure (torque) state beyond any range
+        inst.setTime(0.25)
+        inst.setContinuousStates((ctypes.c_double * nx)(*x), nx)
+        with pytest.raises(Exception, match="fmi2GetDerivatives"):
+            inst.getDerivatives((ctypes.c_double * nx)(), nx)
+        assert "is not finite at t = 0.25 s" in capsys.readouterr().out
+    finally:
+        inst.terminate()
+        inst.freeInstance()
+
+
 @pytest.mark.timeout(120)
 def test_a_voltage_step_reproduces_simulate_open_loop(runs) -> None:
     q_fmpy, q_hd, _, _ = runs
@@ -315,6 +331,29 @@ def test_bad_options_are_refused(tmp_path, arm) -> None:
     with pytest.raises(InputError, match="not parametric"):
         export_fmu(PinocchioHydraulicArm.from_arm(arm), tmp_path / "a.fmu", q0=Q0)
     assert [p.name for p in tmp_path.iterdir()] == ["d.fmu"]  # nothing written
+
+
+def test_without_a_compiler_the_binary_is_refused_not_faked(tmp_path, arm, monkeypatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no gcc, cc or clang
+    with pytest.raises(CompilerError, match="binary=False"):
+        export_fmu(arm, tmp_path / "a.fmu", q0=Q0)
+    assert not (tmp_path / "a.fmu").exists()
+    path = export_fmu(arm, tmp_path / "src.fmu", q0=Q0, binary=False)  # needs no compiler
+    assert validate_fmu(str(path)) == []
+
+
+def test_the_binary_refuses_another_model_description(fmu, tmp_path, capsys) -> None:
+    md = read_model_description(str(fmu))
+    inst = FMU2Model(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=extract(str(fmu), str(tmp_path)),
+        modelIdentifier=md.modelExchange.modelIdentifier,
+        instanceName="wrong",
+    )
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        inst.instantiate()
+    assert "GUID mismatch" in capsys.readouterr().out  # FMPy's logger prints the FMU's message
+    inst.freeLibrary()
 
 
 def test_variables_follow_the_value_references(arm) -> None:
