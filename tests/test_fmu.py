@@ -266,17 +266,15 @@ def test_a_changed_parameter_gives_the_same_change(plant, fmu, runs, name, facto
     assert np.max(np.abs(q_fmpy2 - q_hd2)) <= 1e-6
 
 
-def test_the_fmu_refuses_a_parameter_outside_its_domain(fmu) -> None:
-    messages: list[str] = []
-
-    def logger(env, instance, status, category, message) -> None:
-        messages.append(message.decode())
-
+def test_the_fmu_refuses_a_parameter_outside_its_domain(fmu, capsys) -> None:
+    # FMPy's default logger prints the FMU's messages (its experimental ``logger=`` argument
+    # leaves a dangling callback in FMPy's logger proxy: a later FMU's message crashes Python)
     with pytest.raises(Exception, match="fmi2SetReal"):
-        fmpy.simulate_fmu(
-            str(fmu), stop_time=0.01, start_values={"supply.bulk_modulus": -1.0}, logger=logger
-        )
-    assert any("supply.bulk_modulus must be positive, got -1" in m for m in messages), messages
+        fmpy.simulate_fmu(str(fmu), stop_time=0.01, start_values={"supply.bulk_modulus": -1.0})
+    assert "parameter supply.bulk_modulus must be positive, got -1" in capsys.readouterr().out
+    with pytest.raises(Exception, match="fmi2SetReal"):
+        fmpy.simulate_fmu(str(fmu), stop_time=0.01, start_values={"u1": float("nan")})
+    assert "u1 must be finite, got nan" in capsys.readouterr().out
 
 
 @pytest.mark.timeout(240)
