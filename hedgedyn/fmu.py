@@ -1,6 +1,6 @@
 """The plant as a Functional Mock-up Unit: FMI 2.0 model exchange, C sources included.
 
-:func:`export_fmu` writes the explicit ODE of a :class:`~hedgedyn.plant.HydraulicArm`,
+:func:`hedgedyn.export_fmu` writes the explicit ODE of a :class:`~hedgedyn.plant.HydraulicArm`,
 :math:`\\dot x = f(x, u, \\theta)` (:attr:`~hedgedyn.plant.HydraulicArm.rates_function`,
 with the parameters as an input: the algebraic equation of the accelerations is solved inside
 it), as an FMU that any FMI 2.0 importer can simulate with its own integrator:
@@ -57,7 +57,7 @@ from hedgedyn.plant import HydraulicArm
 
 __all__ = ["FMI_VERSIONS", "FmuVariable", "check_fmi_version", "export_fmu", "fmu_variables"]
 
-#: FMI versions :func:`export_fmu` writes.
+#: FMI versions :func:`hedgedyn.export_fmu` writes.
 FMI_VERSIONS: tuple[str, ...] = ("2.0",)
 
 #: Units of the project's unit strings in Modelica syntax (what FMI tools parse), with their SI
