@@ -27,7 +27,7 @@ from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
 from hedgedyn.errors import HedgedynError, InputError
 from hedgedyn.paper import anfis as paper_anfis
 from hedgedyn.paper import calibration
-from hedgedyn.paper.data import CASES, CONTROLLERS, T_FINAL
+from hedgedyn.paper.data import CASES, CONTROLLERS, DT, T_FINAL
 from hedgedyn.paper.extended import (
     EXTENDED_CONTROLLERS,
     extended_to_json,
@@ -47,6 +47,7 @@ from hedgedyn.paper.table1 import (
 )
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES
 from hedgedyn.simulation.accuracy import RTOL
+from hedgedyn.simulation.grid import sample_count
 from hedgedyn.studies import robustness, sensitivity
 from hedgedyn.studies.perturbations import FAMILIES, Scenario, perturbed_arm
 from hedgedyn.studies.sweep import (
@@ -54,6 +55,7 @@ from hedgedyn.studies.sweep import (
     DEFAULT_SWEEP_ENGINE,
     SweepInterrupted,
     available_controllers,
+    check_plan,
     journal_dir,
     plan_sweep,
     read_table,
@@ -76,6 +78,12 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 # ---------------------------------------------------------------------------- table1
+def _human(args: argparse.Namespace) -> Any:
+    """Where the human-readable report goes: stderr when ``--json -`` puts the JSON on stdout
+    (stdout then holds only the JSON), stdout otherwise."""
+    return sys.stderr if getattr(args, "json", None) == "-" else sys.stdout
+
+
 def _figure_formats(text: str) -> list[str]:
     return _names(text)
 
@@ -96,13 +104,18 @@ def _check_table1_outputs(args: argparse.Namespace) -> None:
 def _table1(args: argparse.Namespace) -> int:
     if args.extended:
         return _table1_extended(args)
+    if args.nmpc is not None:
+        raise InputError(
+            f"--nmpc {args.nmpc} needs --extended (Table 1 itself has no NMPC column)"
+        )
     _check_table1_outputs(args)
+    out = _human(args)
     with contextlib.ExitStack() as stack:
         data_dir = args.anfis_dir
         if args.retrain:
             # removed when the command ends: the retrained networks serve this table only
             data_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="hedgedyn_anfis_"))
-            print(f"retraining the {args.anfis_source!r} ANFIS-PID networks ...")
+            print(f"retraining the {args.anfis_source!r} ANFIS-PID networks ...", file=out)
             _train(
                 data_dir,
                 sources=(args.anfis_source,),
@@ -120,20 +133,20 @@ def _table1(args: argparse.Namespace) -> int:
             engine=args.engine,
             accuracy=None if args.no_error_check else RTOL,
         )
-    print(format_table(result))
+    print(format_table(result), file=out)
     if args.json == "-":
         sys.stdout.write(json_text(to_json(result)))
     elif args.json:
-        print(f"wrote {write_json(result, args.json)}")
+        print(f"wrote {write_json(result, args.json)}", file=out)
     if not result.runs and (args.figures or args.timeseries):
         print("no figures or time series written: no controller's run succeeded", file=sys.stderr)
     elif result.runs:
         if args.timeseries:
-            print(f"wrote {write_timeseries(result, args.timeseries)}")
+            print(f"wrote {write_timeseries(result, args.timeseries)}", file=out)
         if args.figures:
             formats = _figure_formats(args.figure_formats)
             for path in save_figures(result.runs, args.figures, case=args.case, formats=formats):
-                print(f"wrote {path}")
+                print(f"wrote {path}", file=out)
     return 0 if not result.failed else 1
 
 
@@ -148,12 +161,12 @@ def _calibrate(args: argparse.Namespace) -> int:
         optimised=not args.quick,
         equivalents=not args.quick,
     )
-    print(calibration.format_report(study))
+    print(calibration.format_report(study), file=_human(args))
     print(f"hedgedyn calibrate: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     if args.json == "-":
         sys.stdout.write(json_text(calibration.to_json(study)))
     elif args.json:
-        print(f"wrote {write_json_file(args.json, calibration.to_json(study))}")
+        print(f"wrote {write_json_file(args.json, calibration.to_json(study))}", file=_human(args))
     return 0
 
 
@@ -163,11 +176,16 @@ def _table1_extended(args: argparse.Namespace) -> int:
             raise InputError(f"{flag} is not available with --extended (runs start at rest)")
     if args.retrain:
         raise InputError("--retrain is not available with --extended: use --anfis-dir DIR")
+    if args.json and args.json != "-":
+        check_output_path(args.json, what="--json file")
+    args.nmpc = args.nmpc or "table"
     names = [n for n in EXTENDED_CONTROLLERS if n != "NMPC" or args.nmpc != "none"]
+    out = _human(args)
 
     def report(*what: Any) -> None:
         if not args.no_progress:
-            print(f"  ran {' / '.join(map(str, what[:-1]))} in {what[-1]:.1f} s", flush=True)
+            line = f"  ran {' / '.join(map(str, what[:-1]))} in {what[-1]:.1f} s"
+            print(line, file=out, flush=True)
 
     common = {
         "anfis_source": args.anfis_source,
@@ -177,8 +195,8 @@ def _table1_extended(args: argparse.Namespace) -> int:
     table = run_extended(
         args.case, names, engine=args.engine, t_final=args.t_final, on_run=report, **common
     )
-    print(format_extended(table))
-    print()
+    print(format_extended(table), file=out)
+    print(file=out)
     errors = run_model_error(
         args.case,
         plant_for=lambda e: perturbed_arm(Scenario(case=args.case, **e.plant_scales)),
@@ -187,12 +205,12 @@ def _table1_extended(args: argparse.Namespace) -> int:
         on_run=report,
         **common,
     )
-    print(format_model_error(errors))
+    print(format_model_error(errors), file=out)
     data = {"table1_extended": extended_to_json(table), "model_error": model_error_to_json(errors)}
     if args.json == "-":
         sys.stdout.write(json_text(data))
     elif args.json:
-        print(f"wrote {write_json_file(args.json, data)}")
+        print(f"wrote {write_json_file(args.json, data)}", file=out)
     return 0 if not (table.failed or errors.failed) else 1
 
 
@@ -250,6 +268,20 @@ def _names(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _check_sweep_options(args: argparse.Namespace) -> None:
+    """The sweep options of ``sweep`` and ``robustness``, checked in milliseconds (no
+    scenario drawn, no controller built)."""
+    _check_workers(args)
+    check_plan(
+        _names(args.controllers),
+        _names(args.families),
+        args.samples,
+        seed=args.seed,
+        t_final=args.t_final,
+        engine=args.engine,
+    )
+
+
 def _run_sweep(args: argparse.Namespace, out: str | Path) -> Any:
     fams = _names(args.families)
     cases = {FAMILIES[f].fixed.get("case", args.case) for f in fams if f in FAMILIES}
@@ -299,7 +331,7 @@ def _check_sweep_out(out: str | Path, what: str) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    _check_workers(args)
+    _check_sweep_options(args)
     _check_sweep_out(args.out, "--out file")
     table = _run_sweep(args, args.out)
     n_fail = table.num_rows - sum(bool(v) for v in table.column("success").to_pylist())
@@ -309,7 +341,10 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    _check_workers(args)
+    if args.results is None:
+        _check_sweep_options(args)
+    else:
+        _check_workers(args)
     out_dir = check_output_dir(args.out_dir, what="--out-dir folder")
     if args.results is not None:
         table = read_table(args.results)
@@ -325,24 +360,35 @@ def _robustness(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------- sensitivity
 def _sensitivity(args: argparse.Namespace) -> int:
     # every argument is checked before the first plant runs
-    n_plants = sensitivity.check_options(args.morris_r, args.sobol_samples, args.top)
-    sensitivity.check_bootstrap(args.num_resamples, args.conf_level)
+    options = {"r": "--morris-r", "n": "--sobol-n", "top": "--top"}
+    options |= {"num_resamples": "--num-resamples", "conf_level": "--conf-level"}
+    options |= {"workers": "--workers", "batch_size": "--batch-size"}
+    try:
+        n_plants = sensitivity.check_options(args.morris_r, args.sobol_samples, args.top)
+        sensitivity.check_bootstrap(args.num_resamples, args.conf_level)
+        runs = sensitivity.Runs(
+            backend=args.backend,
+            workers=args.workers,
+            batch_size=args.batch_size,
+            scheduler=args.scheduler,
+            tuning=args.tuning,
+            engine=args.engine,
+            progress=not args.no_progress,
+        )
+    except InputError as exc:  # the API's argument name -> the option's
+        name, sep, rest = str(exc).partition(" must ")
+        rest = rest.replace(" or None", "") if name in options else rest
+        raise InputError(f"{options.get(name, name)}{sep}{rest}") from None
     if not (args.t_final > 0 and args.t_final < float("inf")):
         raise InputError(f"--t-final must be a positive time in s, got {args.t_final}")
+    sample_count(args.t_final, DT)  # a whole number of samples, not too long for memory
+    if args.seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.workers is not None and args.backend == "inprocess":
         raise InputError(
             f"--workers {args.workers} needs --backend process or dask (the 'inprocess' "
             "backend runs in this process)"
         )
-    runs = sensitivity.Runs(
-        backend=args.backend,
-        workers=args.workers,
-        batch_size=args.batch_size,
-        scheduler=args.scheduler,
-        tuning=args.tuning,
-        engine=args.engine,
-        progress=not args.no_progress,
-    )
     out = check_output_dir(args.out_dir, what="--out-dir folder")
     check_output_path(out / "sensitivity.txt", what="--out-dir")
     print(
@@ -502,9 +548,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--nmpc",
         choices=("table", "all", "none"),
-        default="table",
-        help="with --extended: the NMPC in the extended Table 1 only (one to two minutes), "
-        "in the model-error table too (10-20 minutes more), or not at all",
+        default=None,
+        help="with --extended only (refused without it): the NMPC in the extended Table 1 "
+        "only (the default, one to two minutes), in the model-error table too (10-20 minutes "
+        "more), or not at all",
     )
     p.add_argument(
         "--no-error-check",

@@ -112,8 +112,7 @@ def test_table1_json_equals_the_loop_by_hand_and_is_reproducible(
 
 def test_table1_json_to_stdout(capsys) -> None:
     assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
-    out = capsys.readouterr().out
-    data = _strict(out[out.index("\n{") + 1 :])
+    data = _strict(capsys.readouterr().out)  # stdout holds only the JSON
     assert set(data["PID"]) >= {"mae", "rmse"} and data["scenario"]["case"] == "top"
 
 
@@ -404,8 +403,7 @@ def test_item5_output_paths_are_checked_before_anything_runs(
 def test_item5_json_dash_is_standard_output(tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
-    out = capsys.readouterr().out
-    assert _strict(out[out.index("\n{") + 1 :])["scenario"]["case"] == "top"
+    assert _strict(capsys.readouterr().out)["scenario"]["case"] == "top"
     assert list(tmp_path.iterdir()) == []  # no file named '-'
     assert main(["table1", "--timeseries", "-", "--no-progress"]) == 2  # Parquet is binary
     assert "give a file name" in _one_error_line(capsys.readouterr().err)
@@ -619,13 +617,13 @@ def test_sensitivity_writes_the_report_with_intervals(tmp_path, capsys, monkeypa
     ("extra", "match"),
     [
         (["--sobol-samples", "500"], "power of 2"),
-        (["--top", "13"], "top must be"),
-        (["--morris-r", "1"], "r must be"),
-        (["--conf-level", "1.5"], "conf_level"),
-        (["--num-resamples", "1"], "num_resamples"),
+        (["--top", "13"], "--top must be"),
+        (["--morris-r", "1"], "--morris-r must be"),
+        (["--conf-level", "1.5"], "--conf-level must"),
+        (["--num-resamples", "1"], "--num-resamples must"),
         (["--workers", "0"], "workers"),
         (["--workers", "2", "--backend", "inprocess"], "needs --backend process or dask"),
-        (["--batch-size", "0"], "batch_size"),
+        (["--batch-size", "0"], "--batch-size must be a positive integer, got 0"),
         (["--scheduler", "tcp://h:1"], "needs backend='dask'"),
         (["--t-final", "-1"], "--t-final"),
     ],
@@ -644,3 +642,93 @@ def test_sensitivity_checks_its_arguments_before_running(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("hedgedyn: error:") and match in err
+
+
+# ---------------------------------------------------------------------------- issue 21
+def test_item3_json_stdout_is_only_json(capsys, monkeypatch) -> None:
+    # a real run: stdout parses as JSON from its first character; the table is on stderr
+    assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["scenario"]["case"] == "top"
+    assert "Table 1" in captured.err and "Table 1" not in captured.out
+    # without --json -, the table stays on stdout
+    assert main(["table1", "--t-final", "0.01", "--no-progress"]) == 0
+    assert "Table 1" in capsys.readouterr().out
+    # calibrate and table1 --extended: their studies replaced by stand-ins (minutes each);
+    # what is tested is where the CLI sends the report and the JSON
+    from hedgedyn.paper import calibration
+
+    monkeypatch.setattr(calibration, "calibration_study", lambda **kw: "study")
+    monkeypatch.setattr(calibration, "format_report", lambda study: "HUMAN REPORT")
+    monkeypatch.setattr(calibration, "to_json", lambda study: {"study": study})
+    assert main(["calibrate", "--quick", "--json", "-"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == {"study": "study"} and "HUMAN REPORT" in captured.err
+
+    class Done:
+        failed = False
+
+    for name in ("run_extended", "run_model_error"):
+        monkeypatch.setattr(cli, name, lambda *a, **k: Done())
+    for name in ("format_extended", "format_model_error"):
+        monkeypatch.setattr(cli, name, lambda table: "HUMAN TABLE")
+    for name in ("extended_to_json", "model_error_to_json"):
+        monkeypatch.setattr(cli, name, lambda table: {"n": 1})
+    assert main(["table1", "--extended", "--json", "-", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == {"model_error": {"n": 1}, "table1_extended": {"n": 1}}
+    assert "HUMAN TABLE" in captured.err
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["sensitivity", "--t-final", "-1"], "--t-final must be a positive time"),
+        (["sensitivity", "--t-final", "1e-9"], "shorter than one sample"),
+        (["sensitivity", "--t-final", "1e9"], "more than the limit"),
+        (["sensitivity", "--t-final", "0.0015"], "not a whole number of samples"),
+        (["sensitivity", "--sobol-n", "3"], "--sobol-n must be 0 (no Sobol stage) or a power"),
+        (["sensitivity", "--sobol-n", "-4"], "--sobol-n must be"),
+        (["sensitivity", "--top", "0"], "--top must be an integer in 1..12"),
+        (["sensitivity", "--morris-r", "0"], "--morris-r must be"),
+        (["sensitivity", "--seed", "-1"], "--seed must be a non-negative integer"),
+        (["sensitivity", "--workers", "0"], "--workers must be"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--seed", "-1"], "seed must be a non-negative"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--samples", "0"], "samples must be a positive"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--t-final", "1e9"], "more than the limit"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--families", "step,foo"], "unknown perturbation"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--controllers", "PID,foo"], "unknown controller"),
+        (["robustness", "--out-dir", "{tmp}/rep", "--seed", "-1"], "seed must be a non-negative"),
+        (["robustness", "--out-dir", "{tmp}/rep", "--t-final", "0"], "t_final must be positive"),
+        (["train-anfis", "--out", "{tmp}/nets", "--epochs", "0"], "epochs must be a positive"),
+        (["train-anfis", "--out", "{tmp}/nets", "--seed", "-1"], "seed must be a non-negative"),
+        (["table1", "--nmpc", "all"], "--nmpc all needs --extended"),
+    ],
+)
+def test_item4_every_option_is_checked_before_any_work(
+    argv, match, tmp_path, monkeypatch, capsys
+) -> None:
+    from hedgedyn.paper import table1
+    from hedgedyn.studies import perturbations, sensitivity
+
+    def reached(*args, **kwargs):
+        raise AssertionError("work started before every option was checked")
+
+    _refuse_to_run(monkeypatch)
+    for module, name in [
+        (sensitivity, "evaluate"),
+        (sensitivity, "morris_screening"),
+        (sweep, "sample_family"),
+        (perturbations, "sample_family"),
+        (table1, "run_table1"),
+    ]:
+        monkeypatch.setattr(module, name, reached)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    if argv[0] == "sensitivity":
+        argv += ["--out-dir", str(tmp_path / "s")]
+    t0 = time.perf_counter()
+    assert main([*argv, "--no-progress"]) == 2
+    assert time.perf_counter() - t0 < 1.0  # the imports done, checking takes milliseconds
+    captured = capsys.readouterr()
+    assert match in _one_error_line(captured.err) and captured.out == ""
+    assert list(tmp_path.iterdir()) == []  # nothing written, no folder made

@@ -77,6 +77,7 @@ __all__ = [
     "SweepError",
     "SweepInterrupted",
     "available_controllers",
+    "check_plan",
     "journal_dir",
     "plan_sweep",
     "read_journal",
@@ -260,6 +261,39 @@ def plan_sweep(
     hedgedyn.errors.InputError
         On an unknown family, controller or engine, duplicate names, or no controller.
     """
+    ctrls, fams = check_plan(
+        controllers, families, samples, seed=seed, t_final=t_final, dt=dt, engine=engine
+    )
+    t_final = float(t_final)
+    specs = []
+    for fam in fams:
+        for i, sc in enumerate(sample_family(fam, samples, seed=seed, t_final=t_final, case=case)):
+            specs.extend(
+                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine) for c in ctrls
+            )
+    return specs
+
+
+def check_plan(
+    controllers: Sequence[str],
+    families: Sequence[str] | None = None,
+    samples: int = 8,
+    *,
+    seed: int = 0,
+    t_final: float = 10.0,
+    dt: float = 1e-3,
+    engine: str = "rk4",
+) -> tuple[list[str], list[str]]:
+    """Check the options of :func:`plan_sweep` without drawing any scenario (milliseconds);
+    return the controllers and families as lists.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On an unknown family, controller or engine, duplicate names, no controller, a run
+        length that is not a whole number of samples, a ``samples`` that is not a positive
+        integer or a ``seed`` that is not a non-negative integer.
+    """
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
     ctrls = list(controllers)
@@ -275,18 +309,18 @@ def plan_sweep(
         if len(set(items)) != len(items):
             raise InputError(f"duplicate {name} names in {items}")
     sample_count(t_final, dt)  # the same run-length checks as every engine
-    t_final = float(t_final)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise InputError(
             f"samples must be a positive integer (scenarios per family), got {samples!r}"
         )
-    specs = []
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     for fam in fams:
-        for i, sc in enumerate(sample_family(fam, samples, seed=seed, t_final=t_final, case=case)):
-            specs.extend(
-                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine) for c in ctrls
+        if fam not in FAMILIES:
+            raise InputError(
+                f"unknown perturbation family {fam!r}; expected one of {list(FAMILIES)}"
             )
-    return specs
+    return ctrls, fams
 
 
 # ---------------------------------------------------------------------------- one run
