@@ -5,6 +5,10 @@
 - **Permissions from the umask**, as any other program's files (``mkstemp`` would create them
   0600, unreadable for a colleague sharing the results folder).
 - **The user's path in every error**, never the temporary file's name.
+- **No folder made by mistake**: as with the standard tools (``cp``, ``tar -f``), a file whose
+  folder does not exist is an error naming that folder; an output *folder* (a report's, a
+  figures' folder) may be created by :func:`make_output_dir`, but only that one folder, never
+  its missing parents, so a mistyped path does not silently become a tree of folders.
 - :func:`check_output_path` and :func:`check_output_dir` validate a path *before* a long
   computation starts.
 """
@@ -27,6 +31,7 @@ __all__ = [
     "check_output_dir",
     "check_output_path",
     "json_text",
+    "make_output_dir",
     "strict_json",
     "write_json",
     "write_text",
@@ -78,26 +83,37 @@ def _probe_writable(folder: Path, target: Path, what: str) -> None:
     os.unlink(name)
 
 
+def _folder_of(target: Path) -> Path:
+    return target.parent if str(target.parent) else Path(".")
+
+
 def check_output_path(path: str | os.PathLike[str], *, what: str = "output file") -> Path:
     """Check that the file ``path`` can be written (before any simulation runs); return it.
 
-    ``path`` must not be a directory; its folder must exist and be writable, or be creatable
-    (the nearest existing folder above it must be writable). Nothing is created.
+    ``path`` must not be a directory; its folder must exist and be writable. Nothing is
+    created.
 
     Raises
     ------
     hedgedyn.errors.InputError
-        Naming the user's path and the reason.
+        Naming the user's path and the reason (for a missing folder, the folder).
     """
     if str(path) == "":
         raise InputError(f"{what} path is empty")
     target = Path(path)
     if target.is_dir():
         raise InputError(f"{what} {str(target)!r} is a directory; expected a file name")
-    probe = _nearest_existing(target.parent)
-    if not probe.is_dir():
-        raise InputError(f"{what} {str(target)!r}: {str(probe)!r} is not a directory")
-    _probe_writable(probe, target, what)
+    folder = _folder_of(target)
+    if not folder.exists():
+        probe = _nearest_existing(folder)
+        if probe.exists() and not probe.is_dir():
+            raise InputError(f"{what} {str(target)!r}: {str(probe)!r} is not a directory")
+        raise InputError(
+            f"{what} {str(target)!r}: the folder {str(folder)!r} does not exist (create it first)"
+        )
+    if not folder.is_dir():
+        raise InputError(f"{what} {str(target)!r}: {str(folder)!r} is not a directory")
+    _probe_writable(folder, target, what)
     if target.exists() and not os.access(target, os.W_OK):
         raise InputError(f"{what} {str(target)!r} exists and is not writable")
     return target
@@ -106,38 +122,71 @@ def check_output_path(path: str | os.PathLike[str], *, what: str = "output file"
 def check_output_dir(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
     """Check that files can be written into the folder ``path`` (before any simulation runs).
 
-    ``path`` must be a folder, or not exist and be creatable below a writable folder.
-    Nothing is created.
+    ``path`` must be a writable folder, or not exist in a writable folder that does (only the
+    last folder is created, by :func:`make_output_dir`). Nothing is created.
 
     Raises
     ------
     hedgedyn.errors.InputError
-        Naming the user's path and the reason.
+        Naming the user's path and the reason (for a missing parent, the parent).
     """
     if str(path) == "":
         raise InputError(f"{what} path is empty")
     target = Path(path)
-    probe = _nearest_existing(target)
-    if not probe.is_dir():
-        where = "" if probe == target else f": {str(probe)!r}"
-        raise InputError(f"{what} {str(target)!r}{where} is not a directory")
-    _probe_writable(probe, target, what)
+    if target.exists():
+        if not target.is_dir():
+            raise InputError(f"{what} {str(target)!r} is not a directory")
+        _probe_writable(target, target, what)
+        return target
+    parent = _folder_of(target)
+    if not parent.exists():
+        probe = _nearest_existing(parent)
+        if probe.exists() and not probe.is_dir():
+            raise InputError(f"{what} {str(target)!r}: {str(probe)!r} is not a directory")
+        raise InputError(
+            f"{what} {str(target)!r}: its parent folder {str(parent)!r} does not exist (only "
+            "the last folder of the path is created)"
+        )
+    if not parent.is_dir():
+        raise InputError(f"{what} {str(target)!r}: {str(parent)!r} is not a directory")
+    _probe_writable(parent, target, what)
+    return target
+
+
+def make_output_dir(path: str | os.PathLike[str], *, what: str = "output folder") -> Path:
+    """The folder ``path``, created if it does not exist, but not its missing parents.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        As :func:`check_output_dir`, or if the folder cannot be created.
+    """
+    target = check_output_dir(path, what=what)
+    try:
+        target.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{what} {str(target)!r}: {exc.strerror or exc}") from None
     return target
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it over ``path``.
 
-    The folder is created if needed; the file gets the permissions ``0666 & ~umask``.
+    The folder must exist (no folder is created: a mistyped path is an error naming the
+    missing folder); the file gets the permissions ``0666 & ~umask``.
 
     Raises
     ------
     hedgedyn.errors.InputError
-        If the file cannot be written (the message names ``path``, not the temporary file).
+        If the file cannot be written (the message names ``path``, not the temporary file),
+        or its folder does not exist (the message names the folder).
     """
     target = Path(path)
+    folder = _folder_of(target)
+    if not folder.is_dir():
+        reason = "is not a directory" if folder.exists() else "does not exist"
+        raise InputError(f"cannot write {str(target)!r}: the folder {str(folder)!r} {reason}")
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(
             dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
         )

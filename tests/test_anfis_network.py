@@ -382,7 +382,8 @@ def test_save_goes_through_the_output_helper(tmp_path) -> None:
 
     old = os.umask(0o022)
     try:
-        path = tmp_path / "sub" / "net.json"  # the folder is created
+        (tmp_path / "sub").mkdir()  # the folder must exist: no folder is made by mistake
+        path = tmp_path / "sub" / "net.json"
         _mixed_net().save(path)
     finally:
         os.umask(old)

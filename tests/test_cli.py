@@ -732,3 +732,40 @@ def test_item4_every_option_is_checked_before_any_work(
     captured = capsys.readouterr()
     assert match in _one_error_line(captured.err) and captured.out == ""
     assert list(tmp_path.iterdir()) == []  # nothing written, no folder made
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["table1", "--json", "{tmp}/nonexistent/dir/t.json"], "{tmp}/nonexistent/dir"),
+        (["table1", "--timeseries", "{tmp}/no/t.parquet"], "{tmp}/no"),
+        (["table1", "--figures", "{tmp}/no/figs"], "{tmp}/no"),
+        (["calibrate", "--json", "{tmp}/no/c.json"], "{tmp}/no"),
+        (["sweep", "--out", "{tmp}/no/r.parquet"], "{tmp}/no"),
+        (["robustness", "--out-dir", "{tmp}/no/rep"], "{tmp}/no"),
+        (["sensitivity", "--out-dir", "{tmp}/no/sens"], "{tmp}/no"),
+        (["train-anfis", "--out", "{tmp}/no/nets"], "{tmp}/no"),
+    ],
+)
+def test_item6_a_missing_output_folder_is_an_error_naming_it(
+    argv, named, tmp_path, monkeypatch, capsys
+) -> None:
+    from hedgedyn.paper import calibration
+
+    _refuse_to_run(monkeypatch)
+    monkeypatch.setattr(calibration, "calibration_study", lambda **kw: 1 / 0)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert main([*argv, "--no-progress"] if argv[0] != "calibrate" else argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert repr(named.format(tmp=tmp_path)) in line and "does not exist" in line
+    assert list(tmp_path.iterdir()) == []  # no folder created
+
+
+def test_item6_an_output_folder_option_creates_that_one_folder(tmp_path, capsys) -> None:
+    # the figures folder does not exist, its parent does: made, and the figures written in it
+    argv = ["table1", "--t-final", "0.01", "--figures", str(tmp_path / "figs")]
+    assert main([*argv, "--figure-formats", "png", "--no-progress"]) == 0
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == [
+        "figure10_top.png",
+        "figure11_top.png",
+    ]

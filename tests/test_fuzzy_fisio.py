@@ -462,7 +462,8 @@ def test_item5_write_fis_atomic_with_umask_permissions(tmp_path: Path) -> None:
     fis = fuzzy_pid_fis()
     old = os.umask(0o027)
     try:
-        path = write_fis(fis, tmp_path / "new" / "pid.fis")  # creates the folder
+        (tmp_path / "new").mkdir()
+        path = write_fis(fis, tmp_path / "new" / "pid.fis")
     finally:
         os.umask(old)
     assert stat.S_IMODE(path.stat().st_mode) == 0o640  # 0666 & ~umask, as any program's file
@@ -470,3 +471,13 @@ def test_item5_write_fis_atomic_with_umask_permissions(tmp_path: Path) -> None:
     assert sorted(p.name for p in path.parent.iterdir()) == ["pid.fis"]
     with pytest.raises(TypeError, match=r"write_fis needs a hedgedyn\.fuzzy\.Fis, got str"):
         write_fis("not a fis", tmp_path / "x.fis")  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------------------
+# Issue 21, item 6: a file whose folder does not exist is an error naming the folder
+# ------------------------------------------------------------------------------------------
+def test_item6_write_fis_into_a_missing_folder_names_it(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match=r"the folder 'missing/q' does not exist"):
+        write_fis(fuzzy_pid_fis(), "missing/q/x.fis")
+    assert list(tmp_path.iterdir()) == []  # no folder created

@@ -57,7 +57,7 @@ def test_item4_files_get_the_permissions_of_the_umask(tmp_path, umask, mask) -> 
         lambda p: _io.write_json(p, {"a": 1}),
         lambda p: _io.atomic_write(p, lambda tmp: tmp.write_bytes(b"\x00\x01")),
     ):
-        target = tmp_path / "sub" / f"out{mask:o}"
+        target = tmp_path / f"out{mask:o}"
         write(target)
         assert _mode(target) == _mode(oracle) == 0o666 & ~mask
         target.unlink()
@@ -101,8 +101,7 @@ def test_item5_errors_name_the_users_path_not_a_temporary_file(tmp_path, make_pa
 
 
 def test_item5_check_output_path_accepts_creatable_paths_and_creates_nothing(tmp_path) -> None:
-    deep = tmp_path / "new" / "deeper" / "out.json"
-    assert _io.check_output_path(deep) == deep
+    assert _io.check_output_path(tmp_path / "out.json") == tmp_path / "out.json"
     assert _io.check_output_dir(tmp_path / "figs") == tmp_path / "figs"
     assert list(tmp_path.iterdir()) == []
     with raises(InputError, match="empty"):
@@ -140,3 +139,29 @@ def test_item1_json_is_strict_with_null_for_missing_numbers(tmp_path) -> None:
     assert _strict(text) == {"mae": [0.1, None], "ratio": None, "nested": {"x": [None, 2]}}
     path = _io.write_json(tmp_path / "out.json", data)
     assert _strict(path.read_text()) == _strict(text)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 6
+def test_item6_a_missing_folder_is_an_error_naming_it(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    for path in ("missing/q/x.fis", tmp_path / "missing" / "x.json"):
+        folder = str(Path(path).parent)
+        for write in (
+            lambda p: _io.write_text(p, "x"),
+            lambda p: _io.write_json(p, {"a": 1}),
+            lambda p: _io.atomic_write(p, lambda tmp: tmp.write_bytes(b"x")),
+        ):
+            with raises(InputError, match=f"the folder {folder!r} does not exist"):
+                write(path)
+        with raises(InputError, match=f"the folder {folder!r} does not exist"):
+            _io.check_output_path(path, what="--json file")
+    # an output folder: that one folder may be made, not its missing parents
+    with raises(InputError, match=r"its parent folder 'nope' does not exist"):
+        _io.check_output_dir("nope/figs", what="figures folder")
+    with raises(InputError, match=r"its parent folder 'nope' does not exist"):
+        _io.make_output_dir("nope/figs", what="figures folder")
+    assert list(tmp_path.iterdir()) == []  # nothing created on the way
+    assert _io.make_output_dir("figs") == Path("figs") and (tmp_path / "figs").is_dir()
+    assert _io.make_output_dir("figs") == Path("figs")  # an existing folder is fine
+    # a file in the current folder (no folder part) is written
+    assert _io.write_text("plain.txt", "y").read_text() == "y"

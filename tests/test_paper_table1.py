@@ -91,7 +91,7 @@ def test_json_layout(result) -> None:
 
 
 def test_write_json_is_strict_and_finite(tmp_path, result) -> None:
-    path = write_json(result, tmp_path / "out" / "t.json")
+    path = write_json(result, tmp_path / "t.json")
     data = _strict(path.read_text())
     vals = np.array(data["ANFIS-PID"]["mae"] + data["ANFIS-PID"]["rmse"])
     assert vals.shape == (8,) and np.all(np.isfinite(vals))

@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hedgedyn._io import write_json
+from hedgedyn._io import make_output_dir, write_json
 from hedgedyn.anfis.network import Anfis
 from hedgedyn.control.fuzzy_pid import (
     DKD_RANGE,
@@ -827,14 +827,15 @@ def save_networks(
 
     Every file goes through hedgedyn's output helper (:mod:`hedgedyn._io`): atomic, with the
     permissions of the umask, the user's path in every error; the folder is created if
-    needed. The manifest is written last, so a folder with a manifest is complete.
+    needed (not its missing parents). The manifest is written last, so a folder with a
+    manifest is complete.
 
     Returns
     -------
     list of pathlib.Path
         The files written.
     """
-    out = Path(directory)
+    out = make_output_dir(directory, what="networks folder")
     names = _network_files(report["source"], len(networks))
     written = []
     for row, files in zip(networks, names, strict=True):

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from hedgedyn._io import check_output_dir
+from hedgedyn._io import check_output_dir, make_output_dir
 from hedgedyn.anfis.network import Anfis
 from hedgedyn.control.anfis_pid import (
     E_RANGE,
@@ -285,6 +285,7 @@ def train_networks(
                 else:
                     nets, report = train_optimised(arm, case, settings, on_step=step)
                     folder = root / source_folder(source, case)
+            make_output_dir(root, what="networks folder")
             save_networks(folder, nets, report, settings)
             summary = {
                 "source": source,

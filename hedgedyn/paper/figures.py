@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Final
 import numpy as np
 from numpy.typing import NDArray
 
-from hedgedyn._io import atomic_write, check_output_dir
+from hedgedyn._io import atomic_write, make_output_dir
 from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.simulation.result import SimulationResult
 
@@ -317,7 +317,7 @@ def save_figures(
     """
     paths = figure_paths(directory, case=case, formats=formats)
     _check(results)
-    check_output_dir(directory, what="figures folder")
+    make_output_dir(directory, what="figures folder")
     # a fixed salt for the SVG element ids: the same runs give the same bytes
     import matplotlib as mpl
 

@@ -29,7 +29,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from hedgedyn._io import atomic_write, write_text
+from hedgedyn._io import atomic_write, make_output_dir, write_text
 from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.paper.data import CONTROLLERS
 from hedgedyn.studies.perturbations import FAMILIES
@@ -351,7 +351,7 @@ def write_report(table: Any, out_dir: str | Path, *, kind: str = "box") -> list[
     if kind not in PLOT_KINDS:
         raise InputError(f"kind must be one of {PLOT_KINDS}, got {kind!r}")
     cols = _columns(table)
-    d = Path(out_dir)
+    d = make_output_dir(out_dir, what="report folder")
     paths = [
         write_text(d / "report.txt", format_report(cols) + "\n"),
         write_text(d / "summary.csv", _summary_csv(summarize(cols))),

@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn import paper
-from hedgedyn._io import atomic_write, write_json, write_text
+from hedgedyn._io import atomic_write, make_output_dir, write_json, write_text
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import HedgedynWarning, InputError, MissingDependencyError
 from hedgedyn.hydraulic import ActuatorSet
@@ -884,7 +884,7 @@ def write_report(result: SensitivityResult, out_dir: str | Path) -> list[Path]:
     """Write ``sensitivity.txt``, ``morris.csv`` (and ``sobol.csv``, with the intervals'
     half-widths and which indices are resolved), ``sensitivity.json`` (:func:`summary`) and
     the tornado figure (PNG and SVG) into ``out_dir``; every file atomically."""
-    d = Path(out_dir)
+    d = make_output_dir(out_dir, what="report folder")
     paths = [write_text(d / "sensitivity.txt", format_report(result) + "\n")]
     rows = ["factor,output,mu_star,sigma,output_std"]
     for i, f in enumerate(result.factors):

@@ -55,7 +55,13 @@ import numpy as np
 
 from hedgedyn import paper
 from hedgedyn._checks import positive_int
-from hedgedyn._io import atomic_write, check_output_dir, check_output_path, write_text
+from hedgedyn._io import (
+    atomic_write,
+    check_output_dir,
+    check_output_path,
+    make_output_dir,
+    write_text,
+)
 from hedgedyn.errors import (
     DataNotFoundError,
     InputError,
@@ -667,6 +673,7 @@ def run_sweep(
         if row.get("run_id") != spec.run_id:
             row = _failed_row(spec, ValueError(f"runner returned a row for {row.get('run_id')}"))
         if jdir is not None:
+            make_output_dir(jdir, what="journal folder")
             _write_part(jdir, row)
         rows[spec.run_id] = row
         bar.update(1)
