@@ -133,6 +133,8 @@ def _table1(args: argparse.Namespace) -> int:
             engine=args.engine,
             accuracy=None if args.no_error_check else RTOL,
         )
+        if args.retrain and result.parameters.get("anfis_networks"):
+            result.parameters["anfis_networks"] = "retrained by --retrain, not kept"
     print(format_table(result), file=out)
     if args.json == "-":
         sys.stdout.write(json_text(to_json(result)))

@@ -769,3 +769,118 @@ def test_item6_an_output_folder_option_creates_that_one_folder(tmp_path, capsys)
         "figure10_top.png",
         "figure11_top.png",
     ]
+
+
+def _corrupt_inputs(tmp: Path) -> dict[str, Path]:
+    """Input files a new user may hand a command by mistake, by name."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(0)
+    files = {
+        "random.parquet": rng.bytes(100),
+        "truncated.parquet": b"PAR1garbagePAR1",
+        "binary.csv": rng.bytes(300),
+        "header.csv": b"a,b\n1,2\n",
+        "empty.csv": b"",
+    }
+    out = {}
+    for name, data in files.items():
+        (tmp / name).write_bytes(data)
+        out[name] = tmp / name
+    pq.write_table(pa.table({"a": [1]}), tmp / "other.parquet")
+    out["other.parquet"] = tmp / "other.parquet"
+    (tmp / "folder.parquet").mkdir()
+    out["folder.parquet"] = tmp / "folder.parquet"
+    out["missing.parquet"] = tmp / "missing.parquet"
+    return out
+
+
+def _broken_networks(tmp: Path, how: str) -> Path:
+    import shutil
+
+    root = tmp / f"nets_{how}"
+    shutil.copytree(paper_anfis.default_data_dir(), root)
+    folder = root / "optimised_top"
+    manifest = folder / "manifest.json"
+    first = folder / json.loads(manifest.read_text())["networks"][0][0]
+    if how == "network-json":
+        first.write_text("{bad")
+    elif how == "network-missing":
+        first.unlink()
+    elif how == "network-format":
+        first.write_text('{"format": "x"}')
+    elif how in ("manifest-networks", "manifest-no-networks"):
+        data = json.loads(manifest.read_text())
+        if how == "manifest-networks":
+            data["networks"] = 5
+        else:
+            del data["networks"]
+        manifest.write_text(json.dumps(data))
+    elif how == "manifest-json":
+        manifest.write_bytes(b"\x00\x01")
+    return root
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "random.parquet",
+        "truncated.parquet",
+        "binary.csv",
+        "header.csv",
+        "empty.csv",
+        "other.parquet",
+        "folder.parquet",
+        "missing.parquet",
+    ],
+)
+def test_item5_every_input_file_gets_one_line_naming_it(name, tmp_path, capsys) -> None:
+    path = _corrupt_inputs(tmp_path)[name]
+    argv = ["robustness", "--results", str(path), "--out-dir", str(tmp_path / "rep")]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err)
+    assert repr(str(path)) in line and line.isprintable() and len(line) < 400
+    assert not (tmp_path / "rep").exists()  # nothing written for a bad input
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        "network-json",
+        "network-missing",
+        "network-format",
+        "manifest-networks",
+        "manifest-no-networks",
+        "manifest-json",
+    ],
+)
+def test_item5_a_broken_anfis_dir_is_one_line_naming_the_file(how, tmp_path, capsys) -> None:
+    root = _broken_networks(tmp_path, how)
+    argv = ["table1", "--t-final", "0.01", "--anfis-dir", str(root), "--no-progress"]
+    assert main(argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert str(root / "optimised_top") in line
+
+
+def test_item9_table1_names_the_networks_folder_it_loaded(tmp_path, capsys) -> None:
+    import shutil
+
+    nets = tmp_path / "nets"
+    shutil.copytree(paper_anfis.default_data_dir(), nets)
+    argv = ["table1", "--t-final", "0.01", "--no-progress", "--json", str(tmp_path / "t.json")]
+    assert main([*argv, "--anfis-dir", str(nets)]) == 0
+    out = capsys.readouterr().out
+    folder = str(nets / "optimised_top")
+    assert f"ANFIS-PID networks: loaded from {folder!r}, trained on the 'optimised'" in out
+    assert _strict((tmp_path / "t.json").read_text())["parameters"]["anfis_networks"] == folder
+    assert main(argv) == 0  # the shipped ones
+    assert "ANFIS-PID networks: the ones shipped with hedgedyn" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("nmpc", ["all", "none", "table"])
+def test_item9_nmpc_without_extended_is_refused(nmpc, monkeypatch, capsys) -> None:
+    _refuse_to_run(monkeypatch)
+    assert main(["table1", "--nmpc", nmpc, "--no-progress"]) == 2
+    assert f"--nmpc {nmpc} needs --extended" in _one_error_line(capsys.readouterr().err)

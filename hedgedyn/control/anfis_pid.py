@@ -897,5 +897,15 @@ def load_networks(
         or manifest.get("version") != _FORMAT_VERSION
     ):
         raise InputError(f"{mpath} is not a {_FORMAT} v{_FORMAT_VERSION} manifest")
+    rows = manifest.get("networks")
+    if (
+        not isinstance(rows, list)
+        or not rows
+        or not all(isinstance(r, list) and r and all(isinstance(f, str) for f in r) for r in rows)
+    ):
+        raise InputError(
+            f"{mpath}: 'networks' must list the network files of each joint (a list of lists "
+            f"of file names), got {rows!r}"
+        )
     nets = [[Anfis.load(folder / f) for f in row] for row in manifest["networks"]]
     return nets, manifest

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hedgedyn import _io
+from hedgedyn.control.anfis_pid import source_folder
 from hedgedyn.errors import InputError, InputTypeError, SimulationError
 from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, check_case, initial_state, reference
@@ -140,6 +141,7 @@ def run_table1(
     runs: dict[str, SimulationResult] = {}
     failed: dict[str, str] = {}
     sources: dict[str, str] = {}
+    folders: dict[str, str] = {}
     for name in controllers:
         ctrl = controller(
             name,
@@ -151,6 +153,10 @@ def run_table1(
         )
         if name == "ANFIS-PID":
             sources[name] = str(getattr(ctrl.schedule, "source", "unknown"))
+            if anfis_data_dir is not None:  # None: the networks shipped with hedgedyn
+                folders[name] = str(
+                    Path(anfis_data_dir) / source_folder(anfis_source or DEFAULT_SOURCE, case)
+                )
         options = {"progress": progress} if engine == "sampled" else {}
         run = functools.partial(simulate, arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0)
         try:
@@ -183,6 +189,7 @@ def run_table1(
             "ec_max": tuned.ec_max.tolist(),
             "plant": repr(arm),
             "anfis_training_source": sources.get("ANFIS-PID"),
+            "anfis_networks": folders.get("ANFIS-PID"),
             "accuracy": accuracy,
         },
     )
@@ -381,9 +388,9 @@ def format_table(result: Table1Result) -> str:
         lines.append("The paper reports Table 1 for the 'top' case only: its column reads n/a.")
     source = result.parameters.get("anfis_training_source")
     if source:
-        lines.append(
-            f"ANFIS-PID networks trained on the {source!r} source (hedgedyn.paper.anfis)."
-        )
+        folder = result.parameters.get("anfis_networks")
+        where = "the ones shipped with hedgedyn" if folder is None else f"loaded from {folder!r}"
+        lines.append(f"ANFIS-PID networks: {where}, trained on the {source!r} source.")
     lines.append("")
     names = CONTROLLERS
     head = f"{'joint':>5} | " + " | ".join(f"{'MAE ' + n:^21}" for n in names)

@@ -449,31 +449,61 @@ def read_table(path: str | Path) -> Any:
 
     Raises
     ------
-    FileNotFoundError
+    hedgedyn.errors.DataNotFoundError
         If the file does not exist.
-    ValueError
-        On an unknown extension or a file without the sweep's columns.
+    hedgedyn.errors.InputError
+        On an unknown extension, a file that cannot be read as Parquet or CSV (corrupt,
+        truncated, another format) or one without the sweep's columns; the message names
+        the file.
     """
+    import pyarrow as pa
+
     src = Path(path)
     kind = _format(src)
+    if src.is_dir():
+        raise InputError(f"results file {str(src)!r} is a directory, not a sweep table")
     if not src.is_file():
         raise DataNotFoundError(f"results file {str(src)!r} does not exist")
-    if kind == "parquet":
-        import pyarrow.parquet as pq
+    try:
+        if kind == "parquet":
+            import pyarrow.parquet as pq
 
-        table = pq.read_table(src)
-    else:
-        import pyarrow.csv as pcsv
+            table = pq.read_table(src)
+        else:
+            import pyarrow.csv as pcsv
 
-        schema = _schema()
-        opts = pcsv.ConvertOptions(
-            column_types=schema, strings_can_be_null=False, quoted_strings_can_be_null=False
-        )
-        table = pcsv.read_csv(src, convert_options=opts)
+            schema = _schema()
+            opts = pcsv.ConvertOptions(
+                column_types=schema, strings_can_be_null=False, quoted_strings_can_be_null=False
+            )
+            table = pcsv.read_csv(src, convert_options=opts)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        what = "CSV" if kind == "csv" else "Parquet"
+        raise InputError(
+            f"results file {str(src)!r} cannot be read as {what} (corrupt, truncated or "
+            f"another format?): {_reason(exc)}"
+        ) from None
     missing = [n for n, _ in COLUMNS if n not in table.column_names]
     if missing:
-        raise InputError(f"{str(src)!r} is not a sweep table: missing columns {missing}")
-    return table.select([n for n, _ in COLUMNS]).cast(_schema())
+        shown = ", ".join(missing[:4]) + (", ..." if len(missing) > 4 else "")
+        raise InputError(
+            f"results file {str(src)!r} is not a sweep table: it lacks {len(missing)} of the "
+            f"{len(COLUMNS)} sweep columns ({shown})"
+        )
+    try:
+        return table.select([n for n, _ in COLUMNS]).cast(_schema())
+    except (pa.ArrowException, ValueError) as exc:
+        raise InputError(
+            f"results file {str(src)!r} has a sweep column of the wrong type: {_reason(exc)}"
+        ) from None
+
+
+def _reason(exc: BaseException) -> str:
+    """The first line of a reader's message, printable and short (a CSV parser quotes the
+    file's bytes, which may be binary)."""
+    text = (str(exc).splitlines() or [type(exc).__name__])[0]
+    text = "".join(c if c.isprintable() and ord(c) < 0x7F else "?" for c in text)
+    return text if len(text) <= 160 else text[:157] + "..."
 
 
 def journal_dir(out: str | Path) -> Path:
