@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import math
 import sys
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -35,7 +36,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Final, Literal
 
-from hedgedyn.errors import DataNotFoundError, InputError, InputTypeError
+from hedgedyn.errors import DataNotFoundError, HedgedynWarning, InputError, InputTypeError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -300,6 +301,26 @@ class MotorParams:
 ActuatorParams = CylinderParams | MotorParams
 
 
+def _check_outside_range(rule: object) -> None:
+    if rule not in ("error", "warn"):
+        raise InputError(f"outside_range must be 'error' or 'warn', got {rule!r}")
+
+
+def _check_in_range(name: str, value: float, rng: tuple[float, float], rule: str) -> None:
+    """The one range rule of every route (:func:`load_params`, ``with_values``)."""
+    lo, hi = rng
+    # a relative slack of 1e-12 (a few ulps): an end computed through exp/log is inside
+    if lo - 1e-12 * abs(lo) <= value <= hi + 1e-12 * abs(hi):
+        return
+    message = (
+        f"parameter {name} = {value!r} lies outside its declared range [{lo!r}, {hi!r}] "
+        "(the range of the parameter file)"
+    )
+    if rule == "error":
+        raise InputError(message + "; pass outside_range='warn' to accept it with a warning")
+    warnings.warn(message + "; accepted (outside_range='warn')", HedgedynWarning, stacklevel=4)
+
+
 def _check_nested(obj: CylinderParams | MotorParams) -> None:
     cls = type(obj).__name__
     if not isinstance(obj.valve, ValveParams):
@@ -408,16 +429,38 @@ class HydraulicParams:
         """Every numeric parameter by dotted name."""
         return {name: self.value(name) for name in self.names()}
 
-    def with_values(self, changes: Mapping[str, float]) -> HydraulicParams:
+    def with_values(
+        self, changes: Mapping[str, float], *, outside_range: Literal["error", "warn"] = "error"
+    ) -> HydraulicParams:
         """A validated variant with the parameters ``changes`` (dotted names) replaced.
+
+        Each value is validated as :func:`load_params` validates the same value in a file:
+        the field's own check (positive, finite, ...) and, for a parameter with a declared
+        range in :attr:`ranges`, the range (a hand-built set has none).
+
+        Parameters
+        ----------
+        changes : mapping of str to float
+            New values by dotted name (:meth:`names`).
+        outside_range : {"error", "warn"}
+            A value outside its declared range: refused (default), or accepted with a
+            :class:`~hedgedyn.errors.HedgedynWarning` naming it (an explicit request, the
+            same as ``load_params(path, outside_range="warn")``).
 
         Ranges and sources are kept (the sources of changed values are marked as such).
 
         Raises
         ------
         hedgedyn.errors.InputError
-            On an unknown name or an invalid value (naming it).
+            On an unknown name, an invalid value, or a value outside its declared range
+            (naming it, its range and where the range comes from).
         """
+        _check_outside_range(outside_range)
+        if not isinstance(changes, Mapping):
+            raise InputTypeError(
+                f"changes must be a mapping of parameter names to values, got "
+                f"{type(changes).__name__}"
+            )
         supply, acts = self.supply, list(self.actuators)
         # the changes of one object are applied together, so that constraints between its
         # fields (F_c <= F_s) are checked on the final values, not on an intermediate mix
@@ -438,9 +481,13 @@ class HydraulicParams:
         sources = dict(self.sources)
         for name in changes:
             sources[name] = f"changed from {self.value(name)!r} by with_values"
-        return HydraulicParams(
+        out = HydraulicParams(
             supply=supply, actuators=tuple(acts), ranges=dict(self.ranges), sources=sources
         )
+        for name in changes:
+            if name in self.ranges:
+                _check_in_range(name, out.value(name), self.ranges[name], outside_range)
+        return out
 
 
 def symbolic_params(template: HydraulicParams, values: Mapping[str, Any]) -> HydraulicParams:
@@ -507,7 +554,7 @@ def _values(
     table: dict[str, Any],
     cls: type,
     where: str,
-    meta: dict[str, dict[str, Any]],
+    meta: dict[str, Any],
 ) -> dict[str, float]:
     """Read the ``{value, unit, source[, range]}`` entries of ``table`` for the fields of
     ``cls``; put each source and range into ``meta`` under its dotted name."""
@@ -544,10 +591,8 @@ def _values(
                     f"parameter {name} has range {rng!r}; expected [low, high] (two numbers)"
                 )
             lo, hi = float(rng[0]), float(rng[1])
-            if isinstance(value, (int, float)) and not lo <= value <= hi:
-                raise InputError(
-                    f"parameter {name} = {value!r} lies outside its own range [{lo!r}, {hi!r}]"
-                )
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                _check_in_range(name, value, (lo, hi), meta["outside_range"])
             meta["ranges"][name] = (lo, hi)
         out[key] = value
     missing = sorted(set(spec) - set(out))
@@ -563,7 +608,7 @@ def _only(table: dict[str, Any], allowed: set[str], where: str) -> None:
 
 
 def _actuator(
-    table: dict[str, Any], where: str, meta: dict[str, dict[str, Any]]
+    table: dict[str, Any], where: str, meta: dict[str, Any]
 ) -> CylinderParams | MotorParams:
     kind = table.get("kind")
     cls: type[CylinderParams] | type[MotorParams]
@@ -587,7 +632,9 @@ def _actuator(
     )
 
 
-def load_params(path: str | Path | None = None) -> HydraulicParams:
+def load_params(
+    path: str | Path | None = None, *, outside_range: Literal["error", "warn"] = "error"
+) -> HydraulicParams:
     """Load a hydraulic parameter set from a TOML file.
 
     Every numeric parameter is a table ``{ value = ..., unit = "...", source = "...",
@@ -601,6 +648,10 @@ def load_params(path: str | Path | None = None) -> HydraulicParams:
     ----------
     path : str or pathlib.Path, optional
         The TOML file; by default the set shipped with hedgedyn (:func:`default_params_path`).
+    outside_range : {"error", "warn"}
+        A value outside its own range: refused (default), or accepted with a
+        :class:`~hedgedyn.errors.HedgedynWarning` naming it, the same rule as
+        :meth:`HydraulicParams.with_values`.
 
     Returns
     -------
@@ -617,19 +668,22 @@ def load_params(path: str | Path | None = None) -> HydraulicParams:
     hedgedyn.errors.DataNotFoundError
         If the file does not exist.
     """
+    _check_outside_range(outside_range)
     file = default_params_path() if path is None else Path(path)
     try:
         raw = file.read_bytes()
-        data = tomllib.loads(raw.decode("utf-8")) if _loaded_key(file, raw) not in _LOADED else {}
+        stamp = (*_loaded_key(file, raw), outside_range)
+        data = tomllib.loads(raw.decode("utf-8")) if stamp not in _LOADED else {}
     except FileNotFoundError:
         raise DataNotFoundError(f"no parameter file {str(file)!r}") from None
     except IsADirectoryError:
         raise InputError(f"{str(file)!r} is a directory, not a parameter file") from None
+    except PermissionError:
+        raise InputError(f"parameter file {str(file)!r} cannot be read (permission)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{file.name} is not a valid TOML file: {exc}") from None
+        raise InputError(f"parameter file {str(file)!r} is not a valid TOML file: {exc}") from None
     # a study loads the defaults once per plant: the parsed set is kept for the same bytes
     # (the sets are frozen, so sharing one is safe)
-    stamp = _loaded_key(file, raw)
     if stamp in _LOADED:
         return _LOADED[stamp]
     joints = sorted(
@@ -640,18 +694,19 @@ def load_params(path: str | Path | None = None) -> HydraulicParams:
     _only(data, {"supply", *expected}, file.name)
     if "supply" not in data:
         raise InputError(f"missing [supply] table in {file.name}")
-    meta: dict[str, dict[str, Any]] = {"sources": {}, "ranges": {}}
+    meta: dict[str, Any] = {"sources": {}, "ranges": {}, "outside_range": outside_range}
     supply = SupplyParams(**_values(data["supply"], SupplyParams, "supply", meta))
     acts = tuple(_actuator(data[name], name, meta) for name in expected)
     out = HydraulicParams(
         supply=supply, actuators=acts, ranges=meta["ranges"], sources=meta["sources"]
     )
-    _LOADED[stamp] = out
+    if outside_range == "error":  # a lenient load warns each time, so it is not kept
+        _LOADED[stamp] = out
     return out
 
 
-#: Parameter sets read by :func:`load_params`, by (path, SHA-256 of the file's bytes).
-_LOADED: dict[tuple[str, str], HydraulicParams] = {}
+#: Parameter sets read by :func:`load_params`, by (path, SHA-256 of the file's bytes, rule).
+_LOADED: dict[tuple[str, str, str], HydraulicParams] = {}
 
 
 def _loaded_key(file: Path, raw: bytes) -> tuple[str, str]:

@@ -842,18 +842,32 @@ class HydraulicArm:
             digest.update(self.structure.dae_function.serialize().encode())
         return digest.hexdigest()[:20]
 
-    def with_parameters(self, changes: Mapping[str, float]) -> HydraulicArm:
+    def with_parameters(
+        self, changes: Mapping[str, float], *, outside_range: Literal["error", "warn"] = "error"
+    ) -> HydraulicArm:
         """A validated arm of the same structure with the parameters ``changes`` replaced.
 
         Names are those of :attr:`parameter_names`: hydraulic ones go through
-        :meth:`HydraulicParams.with_values`, inertial ones through
+        :meth:`HydraulicParams.with_values` (the same rule as a parameter file: the field's
+        own check, then its declared range), inertial ones through
         :func:`hedgedyn.dynamics.with_inertial_parameters`. The new arm shares this one's
         compiled functions and engines' loops (nothing is generated or compiled again).
+
+        Parameters
+        ----------
+        changes : mapping of str to float
+            New values by name (:attr:`parameter_names`).
+        outside_range : {"error", "warn"}
+            A hydraulic value outside its declared range (:attr:`hydraulic_params`'
+            ``ranges``): refused (default), or accepted with a
+            :class:`~hedgedyn.errors.HedgedynWarning`, as in
+            :meth:`~hedgedyn.params.HydraulicParams.with_values`.
 
         Raises
         ------
         hedgedyn.errors.InputError
-            On an unknown name or an invalid value (naming it), or for a non-parametric arm.
+            On an unknown name, an invalid value or a value outside its declared range
+            (naming it), or for a non-parametric arm.
         """
         if not isinstance(changes, Mapping):
             raise InputTypeError(
@@ -868,7 +882,11 @@ class HydraulicArm:
         inertial = set(self.structure.inertial_names)
         hyd = {k: v for k, v in changes.items() if k not in inertial}
         rig = {k: v for k, v in changes.items() if k in inertial}
-        hp = self.hydraulic_params.with_values(hyd) if hyd else self.hydraulic_params
+        hp = (
+            self.hydraulic_params.with_values(hyd, outside_range=outside_range)
+            if hyd
+            else self.hydraulic_params
+        )
         rb = self.rigid_body
         if rig:
             rb = RigidBodyModel(

@@ -101,7 +101,7 @@ def test_with_values_makes_a_validated_variant() -> None:
 def test_range_outside_or_malformed_is_rejected(tmp_path: Path) -> None:
     text = default_params_path().read_text()
     bad = text.replace("range = [850.0, 890.0]", "range = [880.0, 890.0]")
-    with raises(ValueError, match=r"density = 870\.0 lies outside its own range"):
+    with raises(ValueError, match=r"density = 870\.0 lies outside its declared range"):
         load_params(_write(tmp_path, bad))
     bad = text.replace("range = [850.0, 890.0]", "range = [850.0]")
     with raises(ValueError, match="density has range"):
@@ -397,3 +397,36 @@ def test_load_params_reads_a_file_again_only_when_it_changed(tmp_path) -> None:
     f.write_text(text.replace("value = 870.0", "value = 880.0", 1))  # the oil density
     second = load_params(f)
     assert second.supply.density == 880.0 and first.supply.density == 870.0
+
+
+# ---------------------------------------------------------------------------- issue 21, item 7
+@pytest.mark.parametrize("value", [0.3e9, 1e30])
+def test_item7_with_values_applies_the_range_rule_of_the_toml_loader(value, tmp_path) -> None:
+    from hedgedyn.errors import HedgedynWarning, InputError
+
+    # the oracle: the same value in a parameter file, refused by the loader
+    text = default_params_path().read_text()
+    line = next(x for x in text.splitlines() if x.startswith("bulk_modulus = "))
+    edited = text.replace(line, line.replace("value = 690000000.0", f"value = {value!r}"))
+    assert edited != text
+    path = _write(tmp_path, edited)
+    with raises(InputError, match="outside its declared range") as from_file:
+        load_params(path)
+    with raises(InputError, match="outside its declared range") as from_api:
+        PARAMS.with_values({"supply.bulk_modulus": value})
+    assert str(from_api.value) == str(from_file.value)  # one rule, one message
+    assert "supply.bulk_modulus" in str(from_api.value) and "[500000000.0, 1400000000.0]" in str(
+        from_api.value
+    )
+    # accepted with a warning on explicit request, on both routes alike
+    with pytest.warns(HedgedynWarning, match="outside its declared range"):
+        lenient = PARAMS.with_values({"supply.bulk_modulus": value}, outside_range="warn")
+    with pytest.warns(HedgedynWarning, match="outside its declared range"):
+        from_file_lenient = load_params(path, outside_range="warn")
+    assert lenient.supply.bulk_modulus == from_file_lenient.supply.bulk_modulus == value
+    with raises(InputError, match="outside_range must be"):
+        PARAMS.with_values({"supply.bulk_modulus": 1e9}, outside_range="ignore")  # type: ignore
+    # the range's own ends are inside it; a hand-built set (no ranges) has only field checks
+    assert PARAMS.with_values({"supply.bulk_modulus": 5e8}).supply.bulk_modulus == 5e8
+    bare = HydraulicParams(supply=PARAMS.supply, actuators=PARAMS.actuators)
+    assert bare.with_values({"supply.bulk_modulus": value}).supply.bulk_modulus == value

@@ -509,7 +509,11 @@ def test_lowest_coupled_mode_along_the_trajectories_matches_the_review() -> None
     """Issue 12 (independent review, its own NumPy model with the then-default parameters,
     C_ip = 1.5e-12): the coupled linearisation's lowest mode is 4.72 Hz on the top case and
     6.25 Hz on the side case, against 5.87 and 7.85 Hz by the per-joint formula."""
-    old = load_params().with_values({f"joint{j}.leakage": 1.5e-12 for j in (2, 3, 4)})
+    # the former value is outside today's declared range [0, 1e-13]: accepted on request
+    with pytest.warns(hd.errors.HedgedynWarning, match="outside its declared range"):
+        old = load_params().with_values(
+            {f"joint{j}.leakage": 1.5e-12 for j in (2, 3, 4)}, outside_range="warn"
+        )
     plant = HydraulicArm.default(params=old)
     t = np.linspace(0.0, 10.0, 101)
     for case, coupled, per_joint in (("top", 4.72, 5.87), ("side", 6.25, 7.85)):
@@ -557,8 +561,8 @@ _CHANGES = {
     "joint2.valve.rated_flow": 1.8e-4,
     "joint2.friction.coulomb": 300.0,
     "joint3.piston_mass": 5.0,
-    "joint3.mount_distance_1": 0.27,
-    "joint4.viscous_damping": 30.0,
+    "joint3.mount_distance_1": 0.55,  # inside its declared range [0.51, 0.69]
+    "joint4.viscous_damping": 12.0,
     "link2.mass": 50.0,
     "link3.com_x": 0.8,
     "link4.izz": 0.02,
@@ -697,3 +701,16 @@ def test_a_perturbed_plant_run_equals_an_independent_integration(arm) -> None:
     )
     res = hd.simulate(other, pid, ref, t_final=0.3, x0=x0, options=tight)
     assert np.max(np.abs(res.q - sol.y[:n].T)) < 1e-8
+
+
+# ---------------------------------------------------------------------------- issue 21, item 7
+def test_item7_with_parameters_follows_the_same_range_rule(arm) -> None:
+    from hedgedyn.errors import HedgedynWarning, InputError
+
+    for value in (0.3e9, 1e30):
+        with raises(InputError, match="supply.bulk_modulus = .* outside its declared range"):
+            arm.with_parameters({"supply.bulk_modulus": value})
+    with pytest.warns(HedgedynWarning, match="outside its declared range"):
+        soft = arm.with_parameters({"supply.bulk_modulus": 0.3e9}, outside_range="warn")
+    assert soft.hydraulic_params.supply.bulk_modulus == 0.3e9
+    assert soft.structure is arm.structure  # the same compiled functions
