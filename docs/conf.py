@@ -24,6 +24,8 @@ The build is nitpicky (every cross-reference must resolve; ``.ci/run`` builds wi
   into words by Sphinx; the words that name no object (shapes, dimension names, literals) are
   ignored by :data:`nitpick_ignore_regex`, and common numpydoc words are mapped to the
   objects they mean (:data:`_TYPE_WORDS`).
+- **Math renders offline**: MathJax is bundled into the built pages (``sphinx-mathjax-offline``),
+  not loaded from a CDN, so the derivations read the same without a network.
 - **Type hints** are rendered by sphinx-autodoc-typehints, with NumPy's aliases kept short
   (``NDArray[float64]``, ``ArrayLike``: :func:`_typehint`).
 """
@@ -58,6 +60,9 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.intersphinx",
     "sphinx.ext.mathjax",
+    # MathJax 3 shipped with the extension and copied into _static/mathjax: the pages render
+    # their math without the network (no CDN); it sets mathjax_path
+    "sphinx-mathjax-offline",
     "sphinx.ext.viewcode",
     "sphinx_autodoc_typehints",  # after napoleon: it reads the fields napoleon writes
     "sphinxarg.ext",

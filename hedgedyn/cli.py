@@ -20,7 +20,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from hedgedyn._io import check_output_dir, check_output_path, json_text
+from hedgedyn._io import check_output_dir, check_output_path, json_text, make_output_dir
 from hedgedyn._io import write_json as write_json_file
 from hedgedyn._version import __version__
 from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
@@ -53,6 +53,7 @@ from hedgedyn.studies.perturbations import FAMILIES, Scenario, perturbed_arm
 from hedgedyn.studies.sweep import (
     BACKENDS,
     DEFAULT_SWEEP_ENGINE,
+    PlantSpec,
     SweepInterrupted,
     available_controllers,
     check_plan,
@@ -270,10 +271,18 @@ def _names(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _plant(args: argparse.Namespace) -> PlantSpec:
+    """The nominal plant of ``--params``, ``--cylinder-model`` and ``--valve-model``."""
+    return PlantSpec.from_file(
+        args.params, cylinder_model=args.cylinder_model, valve_model=args.valve_model
+    )
+
+
 def _check_sweep_options(args: argparse.Namespace) -> None:
     """The sweep options of ``sweep`` and ``robustness``, checked in milliseconds (no
-    scenario drawn, no controller built)."""
+    scenario drawn, no controller built; the parameter file read and validated)."""
     _check_workers(args)
+    args.plant = _plant(args)
     check_plan(
         _names(args.controllers),
         _names(args.families),
@@ -287,7 +296,9 @@ def _check_sweep_options(args: argparse.Namespace) -> None:
 def _run_sweep(args: argparse.Namespace, out: str | Path) -> Any:
     fams = _names(args.families)
     cases = {FAMILIES[f].fixed.get("case", args.case) for f in fams if f in FAMILIES}
-    ctrls, pending = available_controllers(_names(args.controllers), sorted(cases))
+    ctrls, pending = available_controllers(
+        _names(args.controllers), sorted(cases), plant=args.plant
+    )
     for name, reason in pending.items():
         print(f"{name}: pending, skipped -- {reason}", file=sys.stderr)
     if not ctrls:
@@ -300,6 +311,7 @@ def _run_sweep(args: argparse.Namespace, out: str | Path) -> Any:
         case=args.case,
         t_final=args.t_final,
         engine=args.engine,
+        plant=args.plant,
     )
     return run_sweep(
         specs,
@@ -351,6 +363,7 @@ def _robustness(args: argparse.Namespace) -> int:
     if args.results is not None:
         table = read_table(args.results)
     else:
+        make_output_dir(out_dir, what="--out-dir folder")  # its journal goes inside it
         _check_sweep_out(out_dir / "runs.parquet", "results file")
         table = _run_sweep(args, out_dir / "runs.parquet")
     print(robustness.format_report(table))
@@ -392,7 +405,8 @@ def _sensitivity(args: argparse.Namespace) -> int:
             "backend runs in this process)"
         )
     out = check_output_dir(args.out_dir, what="--out-dir folder")
-    check_output_path(out / "sensitivity.txt", what="--out-dir")
+    if out.is_dir():  # a new folder is made at the end, one level only
+        check_output_path(out / "sensitivity.txt", what="--out-dir")
     print(
         f"{n_plants} plant evaluations (design '{args.tuning}', backend {args.backend})",
         file=sys.stderr,
@@ -434,6 +448,27 @@ def _add_sweep_arguments(parser: argparse.ArgumentParser, *, with_out: bool = Tr
     parser.add_argument("--samples", type=int, default=8, help="scenarios per family")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampling and noise")
     parser.add_argument("--case", choices=CASES, default="top", help="case of the families")
+    parser.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        default=None,
+        help="the nominal plant's hydraulic parameters, a TOML file in the format of the "
+        "shipped one (hedgedyn.params.load_params; default: the shipped set); the "
+        "controllers are tuned on it and the families perturb it",
+    )
+    parser.add_argument(
+        "--cylinder-model",
+        choices=("load-pressure", "two-chamber"),
+        default="load-pressure",
+        help="cylinder model of the plant (HydraulicArm.default)",
+    )
+    parser.add_argument(
+        "--valve-model",
+        choices=("linear", "orifice"),
+        default=None,
+        help="valve model of the plant (default: linear for load-pressure, orifice for "
+        "two-chamber)",
+    )
     parser.add_argument(
         "--t-final", type=float, default=T_FINAL, help="simulated time per run (s)"
     )

@@ -4,7 +4,7 @@ r"""The coupled arm with Pinocchio in the loop: the rigid-body term of Eq. (17) 
 :math:`M(\theta)\ddot\theta + C(\theta, \dot\theta)\dot\theta + G(\theta)` of Eq. (8) in its
 DAE as the CasADi ``SX`` twin of the URDF model (:class:`hedgedyn.dynamics.SymbolicDynamics`).
 This module runs the *same* plant with those torques computed by Pinocchio instead, so that the
-symbolic path can be checked against Pinocchio on whole trajectories (issue 3):
+symbolic path can be checked against Pinocchio on whole trajectories:
 
 * :class:`RneaCallback` is a ``casadi.Callback`` evaluating Pinocchio's recursive Newton-Euler
   algorithm :math:`\tau = \mathrm{rnea}(q, v, a)`. Its Jacobian is Pinocchio's analytical

@@ -82,7 +82,8 @@ __all__ = [
 class IdasOptions:
     """Tolerances and options of the IDAS integrator (CasADi plugin ``"idas"``).
 
-    The absolute tolerances are per kind of state (STYLE.md lesson 5): angles are O(1) rad,
+    The absolute tolerances are per kind of state (one tolerance for all would be too loose for
+    angles or too tight for pressures): angles are O(1) rad,
     velocities O(0.1-1) rad/s, torques O(10^2-10^3) N m, chamber pressures O(10^6-10^7) Pa and
     accelerations O(1) rad/s^2.
     """

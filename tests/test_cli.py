@@ -884,3 +884,67 @@ def test_item9_nmpc_without_extended_is_refused(nmpc, monkeypatch, capsys) -> No
     _refuse_to_run(monkeypatch)
     assert main(["table1", "--nmpc", nmpc, "--no-progress"]) == 2
     assert f"--nmpc {nmpc} needs --extended" in _one_error_line(capsys.readouterr().err)
+
+
+def _stiff_params_file(tmp: Path) -> Path:
+    """The shipped parameter file with a bulk modulus of 1.3 GPa (inside its range)."""
+    from hedgedyn.params import default_params_path
+
+    text = default_params_path().read_text()
+    edited = text.replace("bulk_modulus = { value = 690000000.0", "bulk_modulus = { value = 1.3e9")
+    assert edited != text
+    path = tmp / "stiff.toml"
+    path.write_text(edited)
+    return path
+
+
+def test_item7_sweep_and_robustness_take_a_users_plant(tmp_path, capsys) -> None:
+    from hedgedyn.params import load_params
+
+    params = _stiff_params_file(tmp_path)
+    argv = ["--controllers", "PID", "--families", "nominal", "--samples", "1"]
+    argv += ["--t-final", "0.05", "--backend", "inprocess", "--no-progress"]
+    out_user, out_default = tmp_path / "user.parquet", tmp_path / "default.parquet"
+    assert main(["sweep", *argv, "--out", str(out_user), "--params", str(params)]) == 0
+    assert main(["sweep", *argv, "--out", str(out_default)]) == 0
+    user = sweep.read_table(out_user).to_pylist()[0]
+    default = sweep.read_table(out_default).to_pylist()[0]
+    assert user["success"] and user["params"].startswith(f"{params} (sha256 ")
+    assert (user["cylinder_model"], user["valve_model"]) == ("load-pressure", "linear")
+    assert default["params"] == "" and user["run_id"] != default["run_id"]
+    # Oracle: the user's plant by hand through the public API, the PID tuned on it
+    arm = hd.HydraulicArm.default(params=load_params(params))
+    ref, x0 = hd.paper.reference("top"), hd.paper.initial_state("top", arm)
+    res = hd.simulate(arm, hd.paper.controller("PID", arm), ref, t_final=0.05, x0=x0, engine="rk4")
+    mae = [user[f"mae_{j}"] for j in range(1, 5)]
+    np.testing.assert_allclose(mae, res.metrics().mae, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(mae, [default[f"mae_{j}"] for j in range(1, 5)], rtol=1e-6, atol=0)
+    # robustness runs the same sweep on the same plant
+    rep = tmp_path / "rep"
+    assert main(["robustness", *argv, "--out-dir", str(rep), "--params", str(params)]) == 0
+    again = sweep.read_table(rep / "runs.parquet").to_pylist()[0]
+    assert again["run_id"] == user["run_id"] and again["mae_2"] == user["mae_2"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--params", "{tmp}/missing.toml"], "no parameter file '{tmp}/missing.toml'"),
+        (["--params", "{tmp}/bad.toml"], "parameter file '{tmp}/bad.toml' is not a valid TOML"),
+        (["--params", "{tmp}/wide.toml"], "outside its declared range"),
+        (["--cylinder-model", "two-chamber", "--valve-model", "linear"], "needs valve_model"),
+    ],
+)
+def test_item7_a_bad_plant_option_is_one_line_before_any_run(
+    extra, match, tmp_path, monkeypatch, capsys
+) -> None:
+    (tmp_path / "bad.toml").write_text("[supply\n")
+    text = _stiff_params_file(tmp_path).read_text()
+    (tmp_path / "wide.toml").write_text(text.replace("value = 1.3e9", "value = 3e9"))
+    _refuse_to_run(monkeypatch)
+    extra = [a.format(tmp=tmp_path) for a in extra]
+    for cmd in (["sweep", "--out", str(tmp_path / "r.parquet")], ["robustness"]):
+        if cmd[0] == "robustness":
+            cmd += ["--out-dir", str(tmp_path / "rep")]
+        assert main([*cmd, *extra, "--no-progress"]) == 2
+        assert match.format(tmp=tmp_path) in _one_error_line(capsys.readouterr().err)

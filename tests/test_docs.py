@@ -271,3 +271,66 @@ def test_item16_cli_reference_is_generated_from_the_parser(built) -> None:
             for flag in action.option_strings:
                 if flag not in ("-h", "--help"):  # sphinx-argparse leaves out --help
                     assert flag in page, (command, flag)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+# What a reader who has only the package cannot follow: a tracker's issue numbers and items,
+# the project's internal notes. (A word "issue" in its ordinary sense -- a warning that
+# Fis.evaluate issues -- is fine: the patterns need a number or a file name.)
+_TRACKER = re.compile(
+    r"\bissues?[ -]#?\d+|\bitem \d+ of|\(issue|#\d+\b|\bSTYLE\.md\b|\bDESIGN\.md\b"
+    r"|\bthe issue's\b|\bthis issue\b|/work/",
+    re.IGNORECASE,
+)
+
+
+def _reader_texts() -> list[Path]:
+    root = Path(__file__).resolve().parents[1]
+    docs = [p for p in (root / "docs").rglob("*") if p.suffix in (".rst", ".txt", ".json")]
+    package = [p for p in (root / "hedgedyn").rglob("*") if p.suffix in (".py", ".toml")]
+    return sorted([*docs, *package, root / "README.md"])
+
+
+def test_item10_docs_and_package_sources_cite_no_tracker() -> None:
+    hits = []
+    for path in _reader_texts():
+        if "_build" in path.parts:
+            continue
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if _TRACKER.search(line):
+                hits.append(f"{path.name}:{n}: {line.strip()[:100]}")
+    assert not hits, "\n".join(hits[:40])
+    # the pattern does catch what it is for
+    for text in ("as in issue 12", "(issue 13)", "Issue 6's targets", "STYLE.md lesson 5"):
+        assert _TRACKER.search(text), text
+
+
+def test_item10_the_docs_extra_bundles_mathjax() -> None:
+    root = Path(__file__).resolve().parents[1]
+    pyproject = (root / "pyproject.toml").read_text()
+    docs_extra = pyproject[pyproject.index("docs = [") :].split("]", 1)[0]
+    assert "sphinx-mathjax-offline" in docs_extra
+    conf = (root / "docs" / "conf.py").read_text()
+    assert '"sphinx-mathjax-offline"' in conf
+
+
+def test_item10_built_pages_render_math_without_the_network(built) -> None:
+    pytest.importorskip("sphinx-mathjax-offline")
+    _, out = built
+    html = out / "html"
+    pages = sorted(html.rglob("*.html"))
+    external = re.compile(r"<(?:script|link|img|iframe)\b[^>]*\b(?:src|href)=\"(?:https?:)?//")
+    with_math = []
+    for page in pages:
+        text = page.read_text(encoding="utf-8")
+        # no script, stylesheet, font or image from another host: the pages work offline
+        assert not external.search(text), f"{page.relative_to(html)} loads from the network"
+        if "mathjax" in text.lower():
+            with_math.append(page)
+            src = re.search(r'<script[^>]*src="([^"]*mathjax[^"]*)"', text)
+            assert src, page
+            target = (page.parent / src.group(1).split("?")[0]).resolve()
+            assert target.is_file() and target.is_relative_to(html.resolve()), src.group(1)
+    assert len(with_math) >= 10  # the theory pages' derivations
+    fonts = html / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2"
+    assert any(fonts.glob("*.woff")), "MathJax's fonts are bundled too"

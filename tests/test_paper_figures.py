@@ -133,9 +133,9 @@ def test_item7_figure10_zoom_separates_every_controller(offsets) -> None:
         labels = [line.get_label() for line in inset.get_lines()]
         assert set(results) <= set(labels)
         # On the joint's panel the controllers lie within a pixel of each other; in the zoom
-        # each is at least 5 pixels from the next (distinguishable).
+        # (which holds the reference too) each is at least 4 pixels from the next.
         assert _separation(ax, results, j) < 1.0
-        assert _separation(inset, results, j) > 5.0
+        assert _separation(inset, results, j) > 4.0
 
 
 def test_item7_zoom_window_keeps_the_spread_a_quarter_of_the_height() -> None:
@@ -162,3 +162,39 @@ def test_open_loop_results_raise() -> None:
     for make in (figure10, figure11):
         with raises(ValueError, match="open-loop"):
             make({"PID": ok, "open": open_loop})
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def _reference_inside(inset) -> bool:
+    """Whether the inset's reference line (the first, drawn in black) lies inside its
+    y-limits over its whole x-range (its samples inside and its values at both ends)."""
+    line = inset.get_lines()[0]
+    x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+    (x0, x1), (y0, y1) = inset.get_xlim(), inset.get_ylim()
+    inside = (x > x0) & (x < x1)
+    values = np.concatenate([y[inside], np.interp([x0, x1], x, y)])
+    return bool(np.all((values >= y0) & (values <= y1)))
+
+
+@pytest.mark.parametrize(
+    "offsets",
+    [
+        [5.2e-5, 5.25e-5, 4.8e-5],  # Table 1's joint 1: errors far above the controllers' spread
+        [3.672e-3, 3.670e-3, 3.316e-3],  # joint 3
+        [4e-4, 3.6e-4, 3.0e-4],
+    ],
+)
+def test_item10_figure10_insets_contain_the_reference_line(offsets) -> None:
+    results = _close(offsets)
+    fig = figure10(results, case="top")
+    fig.canvas.draw()
+    for j, ax in enumerate(fig.axes[:4]):
+        (inset,) = ax.child_axes
+        assert inset.get_lines()[0].get_color() == "k"  # the reference, as on the panel
+        assert _reference_inside(inset), f"joint {j + 1}: the reference is outside the zoom"
+        # the controllers that differ by several % of their error stay apart in the zoom
+        # (PID and FPID, 0.05 % apart on joint 3, overlap at the scale of the error)
+        t0, t1 = inset.get_xlim()
+        ys = sorted(np.interp(0.5 * (t0 + t1), r.t, r.q[:, j]) for r in results.values())
+        pix = [inset.transData.transform((0.5 * (t0 + t1), y))[1] for y in ys]
+        assert np.max(np.diff(pix)) > 2.0

@@ -84,7 +84,7 @@ def test_degradation_without_nominal_is_nan() -> None:
 def test_report_text_names_runs_failures_and_ratios() -> None:
     text = robustness.format_report(_table())
     assert "== step" in text and "PID 4 (0), FPID 4 (1)" in text
-    assert "FPID/PID 0.500, FPID better 3/3" in text
+    assert "FPID  1.000e-02 [ 7.500e-03, 1.250e-02] x2.00  /PID 0.500, better 3/3" in text
     assert "x2.50" in text
 
 
@@ -110,3 +110,28 @@ def test_plot_rejects_bad_input(tmp_path) -> None:
         robustness.plot_family(_table(), "wind", tmp_path / "a.png")
     with raises(TypeError, match="sweep table"):
         robustness.summarize(42)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def test_item10_the_report_fits_a_100_column_terminal() -> None:
+    # every controller and every family, with the widest numbers the format prints
+    from hedgedyn.paper.data import CONTROLLERS
+    from hedgedyn.studies.perturbations import FAMILIES
+
+    specs = sweep.plan_sweep(list(CONTROLLERS), list(FAMILIES), 2, t_final=1.0)
+    rows = {}
+    for i, s in enumerate(specs):
+        row = {"run_id": s.run_id, **s.inputs(), "success": True, "error": ""}
+        for j in range(1, 5):
+            row[f"mae_{j}"] = 1.234e-5 * (1 + i) * j
+            row[f"rmse_{j}"] = 2.345e-5 * (1 + i) * j
+        rows[s.run_id] = row
+    table = sweep.run_sweep(
+        specs, backend="inprocess", progress=False, runner=lambda s: rows[s.run_id]
+    )
+    text = robustness.format_report(table)
+    widths = [len(line) for line in text.splitlines()]
+    assert max(widths) <= robustness.REPORT_WIDTH == 100
+    for name in CONTROLLERS:  # every controller's numbers are still there, one line each
+        assert text.count(f"  {name} ") >= 2 * 4 * len(FAMILIES)
+    assert "ANFIS-PID" in text and "/PID " in text

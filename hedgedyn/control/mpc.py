@@ -433,7 +433,7 @@ class MPCSettings:
     """Control period :math:`T_s` (s), 10 samples of the 1 ms loop: the longest period with
     at least 4 samples per cycle of every oscillatory mode of the arm linearised along the
     paper's trajectories (4.7-19 Hz top, 6.3-22 Hz side: 4.5 to 21 periods per cycle;
-    ``docs/theory/model_based.rst``; the same to 0.02 Hz on the plant re-sourced in issue 12).
+    the theory page on model-based control; the same to 0.02 Hz on the re-sourced plant).
     20 ms would put the 22 Hz mode near the Nyquist frequency (25 Hz)."""
     horizon: int = 25
     """Periods in the horizon :math:`N`: 0.25 s, longer than one cycle of the slowest
@@ -453,8 +453,8 @@ class MPCSettings:
     (0: off, no offset-free tracking). 0.1 makes the estimate's time constant
     :math:`T_s/L` = 0.1 s; 0.2 already destabilises the loop on a plant with half the bulk
     modulus (its prediction errors are dynamics, not constant disturbances), 0.05 doubles the
-    MAE under leakage x3 (measured on the plant before issue 12's re-sourcing;
-    ``docs/theory/model_based.rst``)."""
+    MAE under leakage x3 (measured on the plant before the parameters were re-sourced;
+    the theory page on model-based control)."""
     angle_gain: float = 1.0
     r"""Gain :math:`K` in [0, 1] of the angle estimate
     :math:`\hat\theta = \theta_{pred} + K(\theta_{meas} - \theta_{pred})` from the model's

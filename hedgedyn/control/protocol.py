@@ -243,7 +243,7 @@ class ContinuousLaw:
     log_shapes : mapping of str to tuple of int
     atol : array_like, shape (n_x,), optional
         Absolute tolerances of the states for IDAS (default 1e-8 each); give them in the
-        states' units (STYLE.md lesson 5).
+        states' units (an angle in rad, a pressure in Pa: one value for all fits neither).
 
     Raises
     ------

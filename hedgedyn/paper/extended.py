@@ -12,7 +12,8 @@ leakage and bulk modulus at the ends of their documented ranges
 (:data:`hedgedyn.studies.perturbations.FAMILIES` ``["parameters"]``), angle-sensor noise and
 a torque step. The perturbed plants are built by the caller (``plant_for``), e.g. with
 :func:`hedgedyn.studies.perturbations.perturbed_arm`: the paper layer does not import the
-studies layer (``DESIGN.md``); ``hedgedyn table1 --extended`` does exactly that.
+studies layer (the package's layers import only those above them); ``hedgedyn table1
+--extended`` does exactly that.
 
 What a user can do by hand::
 
@@ -424,8 +425,8 @@ _PARAMS = "hedgedyn.studies.perturbations.FAMILIES['parameters']"
 #: The scenarios of the model-error table.
 MODEL_ERRORS: Final[tuple[ModelError, ...]] = (
     ModelError("nominal", "the design model itself"),
-    ModelError("mass -20%", "link masses and inertias x 0.8 (issue 13)", mass_scale=0.8),
-    ModelError("mass +20%", "link masses and inertias x 1.2 (issue 13)", mass_scale=1.2),
+    ModelError("mass -20%", "link masses and inertias x 0.8", mass_scale=0.8),
+    ModelError("mass +20%", "link masses and inertias x 1.2", mass_scale=1.2),
     ModelError("leakage x0.5", f"internal leakage x 0.5, low end of {_PARAMS}", leakage_scale=0.5),
     ModelError(
         "leakage x3",

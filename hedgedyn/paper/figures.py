@@ -9,8 +9,11 @@ no display needed); :func:`save_figures` writes them as PNG, SVG and PDF.
 On a full joint's motion (about 1 rad) the controllers' tracking errors (milliradians) and
 their differences are far below a pixel, so in the paper's layout the three curves lie on top
 of each other. Each panel of :func:`figure10` therefore carries an inset that zooms in on the
-moment the controllers differ most (:func:`zoom_window`), where each controller's curve is
-apart from the others; :func:`figure11` shows the errors themselves.
+moment the controllers differ most (:func:`zoom_window`), with the reference inside the zoom:
+there the controllers are seen apart from each other and from what they track, as far as the
+scale of the tracking error allows (two controllers closer than about 1 % of their error,
+as the FPID and the PID of Table 1 are, still overlap); :func:`figure11` shows the errors
+themselves.
 """
 
 from __future__ import annotations
@@ -90,7 +93,9 @@ def _title(fig: Figure, number: int, what: str, case: str | None) -> None:
 
 
 def zoom_window(
-    t: NDArray[np.float64], curves: Sequence[NDArray[np.float64]]
+    t: NDArray[np.float64],
+    curves: Sequence[NDArray[np.float64]],
+    keep: Sequence[NDArray[np.float64]] = (),
 ) -> tuple[float, float, float, float]:
     """The time and value limits of a zoom in which ``curves`` are apart from each other.
 
@@ -106,6 +111,9 @@ def zoom_window(
         Sample times (s).
     curves : sequence of ndarray, each shape (K+1,)
         The curves to separate (e.g. one joint's angle under each controller).
+    keep : sequence of ndarray, each shape (K+1,)
+        Curves that must lie inside the zoom too (e.g. the reference), without choosing its
+        time window: the value limits cover them as well.
 
     Returns
     -------
@@ -139,7 +147,13 @@ def zoom_window(
         best = tau
         tau *= 1.25
     t_lo, t_hi, values = window(best)
-    y_lo, y_hi = float(values.min()), float(values.max())
+    if len(keep):
+        lo_hi = (t > t_lo) & (t < t_hi)
+        for y in keep:
+            y = np.asarray(y, dtype=np.float64)
+            ends = [np.interp(x, t, y) for x in (t_lo, t_hi)]
+            values = np.concatenate([values.ravel(), y[lo_hi], ends])
+    y_lo, y_hi = float(np.min(values)), float(np.max(values))
     pad = 0.1 * (y_hi - y_lo) if y_hi > y_lo else max(1e-9, 1e-6 * abs(y_lo))
     return t_lo, t_hi, y_lo - pad, y_hi + pad
 
@@ -151,7 +165,8 @@ def _inset(ax: Axes, results: Mapping[str, SimulationResult], j: int) -> Axes:
     curves = [r.q[:, j] for r in results.values()]
     if len(curves) == 1:  # one controller: separate it from its reference
         curves.append(first.q_ref[:, j])
-    t_lo, t_hi, y_lo, y_hi = zoom_window(t, curves)
+    # the reference stays inside the zoom: the controllers are seen against what they track
+    t_lo, t_hi, y_lo, y_hi = zoom_window(t, curves, keep=[first.q_ref[:, j]])
     rising = first.q_ref[-1, j] >= first.q_ref[0, j]
     # a monotone motion leaves the corner below (rising) or above (falling) its end empty
     box = [0.5, 0.07, 0.46, 0.4] if rising else [0.5, 0.53, 0.46, 0.4]
@@ -190,7 +205,7 @@ def figure10(
         The case the runs are for (``"top"``, ``"side"``); named in the title.
     zoom : bool
         Add to each panel an inset zooming in on the moment the controllers differ most
-        (:func:`zoom_window`), where each controller's curve is distinguishable.
+        (:func:`zoom_window`), the reference inside it.
 
     Returns
     -------

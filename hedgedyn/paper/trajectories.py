@@ -84,7 +84,7 @@ PAPER_TARGETS: Final = MappingProxyType(
 )
 
 #: Tool pitch of each case in rad, :math:`-\pi/2` ("top") and 0 ("side"). The paper gives no
-#: target orientation; issue 2 of the project states that trimming the top points the last link
+#: target orientation; hedgedyn assumes, from the task, that trimming the top points the last link
 #: down and trimming the side keeps it horizontal. The ends of the printed trajectories have
 #: pitch -1.63 and -0.06 rad, which agrees.
 #:

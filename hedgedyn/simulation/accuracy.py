@@ -2,7 +2,7 @@ r"""Numbers that carry their error: the integration error of a run's tracking me
 
 A run's metrics (:meth:`~hedgedyn.simulation.SimulationResult.metrics`) are those of the
 *integrated* loop. Where the controller tracks to a few micro-radians -- a model-based
-controller on the nominal model -- the integrator's error can be all of it: issue 20 measured
+controller on the nominal model -- the integrator's error can be all of it: we measured
 the flatness feedforward + PID at an MAE of 1.5e-4 rad on the ``"continuous"`` engine where
 the same loop at tighter tolerances gives 3e-6, then 2e-8 (its exact tracking error is zero).
 This module estimates that error by a *check run*, the same loop integrated more accurately:
@@ -63,7 +63,7 @@ ERROR_FACTOR: float = 100.0
 RK4_ORDER: int = 4
 #: How many times more RK4 substeps the check run of the ``"rk4"`` engine takes.
 RK4_REFINEMENT: int = 2
-#: The target of the tables: a printed metric's relative error below 1 % (issue 20).
+#: The target of the tables: a printed metric's relative error below 1 %.
 RTOL: float = 0.01
 #: How many times :func:`resolve` tightens by default: once, so that the check runs of the
 #: IDAS engines stay at or above ``reltol`` 1e-10 (their defaults' 1e-6 / 100 / 100), where

@@ -530,7 +530,13 @@ def scaled_rigid_body(rigid_body: Any, mass_scale: float) -> Any:
     return RigidBodyModel(model, source=f"{rigid_body!r} with masses x {s:g}")
 
 
-def perturbed_arm(scenario: Scenario, *, params: HydraulicParams | None = None) -> Any:
+def perturbed_arm(
+    scenario: Scenario,
+    *,
+    params: HydraulicParams | None = None,
+    cylinder_model: str = "load-pressure",
+    valve_model: str | None = None,
+) -> Any:
     """The :class:`~hedgedyn.plant.HydraulicArm` with the scenario's parameter factors.
 
     Parameters
@@ -538,6 +544,9 @@ def perturbed_arm(scenario: Scenario, *, params: HydraulicParams | None = None) 
     scenario : Scenario
     params : HydraulicParams, optional
         Nominal parameters (the shipped defaults if omitted).
+    cylinder_model, valve_model : str, optional
+        The actuator models, as in :meth:`hedgedyn.plant.HydraulicArm.default` (by default
+        the load-pressure cylinder with the linear valve).
     """
     hp = load_params() if params is None else params
     hp = perturbed_params(
@@ -550,7 +559,14 @@ def perturbed_arm(scenario: Scenario, *, params: HydraulicParams | None = None) 
     rb = RigidBodyModel.from_urdf()
     if scenario.mass_scale != 1.0:
         rb = scaled_rigid_body(rb, scenario.mass_scale)
-    return HydraulicArm(rb, ActuatorSet.from_params(hp), params=hp)
+    if valve_model is None:
+        valve_model = "orifice" if cylinder_model == "two-chamber" else "linear"
+    acts = ActuatorSet.from_params(
+        hp,
+        cylinder_model=cylinder_model,  # type: ignore[arg-type]
+        valve_model=valve_model,  # type: ignore[arg-type]
+    )
+    return HydraulicArm(rb, acts, params=hp)
 
 
 def stall_torque(plant: Any, q: ArrayLike) -> NDArray[np.float64]:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
@@ -205,14 +206,19 @@ def degradation(table: Any, *, metric: str = "mae") -> list[dict[str, Any]]:
     return out
 
 
+#: Longest line of :func:`format_report` (a terminal's 100 columns).
+REPORT_WIDTH: Final[int] = 100
+
+
 def _fmt(x: float) -> str:
     return "    nan   " if not math.isfinite(x) else f"{x:10.3e}"
 
 
 def format_report(table: Any) -> str:
-    """The report as plain text: per family, the runs and failures, the median [quartiles]
-    of MAE and RMSE per joint per controller, the paired comparisons with the first controller
-    and the degradation from nominal."""
+    """The report as plain text, no line longer than :data:`REPORT_WIDTH` (100) characters:
+    per family, the runs and failures, the median [quartiles] of MAE and RMSE per joint per
+    controller (one line each), the degradation from nominal and the paired comparison with
+    the first controller."""
     cols = _columns(table)
     summary = summarize(cols)
     ctrls = _controllers(cols)
@@ -243,9 +249,10 @@ def format_report(table: Any) -> str:
             "   runs (failed): "
             + ", ".join(f"{c} {counts[c][0]} ({counts[c][1]})" for c in ctrls if c in counts)
         )
+        width = max(len(c) for c in ctrls)
         for m in METRICS:
             for j in range(1, _N_JOINTS + 1):
-                cells = []
+                label = f"   {m.upper():4} joint {j}"
                 for c in ctrls:
                     r = next(
                         (
@@ -257,24 +264,33 @@ def format_report(table: Any) -> str:
                     )
                     if r is None:
                         continue
-                    cells.append(
-                        f"{c} {_fmt(r['median'])} [{_fmt(r['q25'])},{_fmt(r['q75'])}]"
-                        f" x{degr[m].get((fam, c, j), math.nan):.2f}"
+                    line = (
+                        f"{label:16} {c:<{width}} {_fmt(r['median'])} "
+                        f"[{_fmt(r['q25'])},{_fmt(r['q75'])}] "
+                        f"x{degr[m].get((fam, c, j), math.nan):.2f}"
                     )
-                for c in ctrls[1:]:
-                    p = pairs[(c, m)].get((fam, j))
+                    p = pairs[(c, m)].get((fam, j)) if c != base else None
                     if p and p["n_pairs"]:
-                        cells.append(
-                            f"{c}/{base} {p['median_ratio']:.3f}, {c} better "
+                        line += (
+                            f"  /{base} {p['median_ratio']:.3f}, better "
                             f"{round(p['a_better'] * p['n_pairs'])}/{p['n_pairs']}"
                         )
-                lines.append(f"   {m.upper():4} joint {j}: " + " | ".join(cells))
+                    lines.append(line)
+                    label = ""
         lines.append("")
-    lines.append(
-        "xN: median under the family / the controller's own nominal error. "
-        f"C/{base}: median of the paired ratios, and in how many samples C had the smaller error."
-    )
-    return "\n".join(lines)
+    lines += [
+        "xN: median under the family / the controller's own nominal error.",
+        f"/{base}: median of the paired ratios C/{base}; better k/n: in k of the n paired samples",
+        "the controller had the smaller error.",
+    ]
+    # a terminal's width: a line longer than REPORT_WIDTH (a long family description) wraps
+    out: list[str] = []
+    for line in lines:
+        if len(line) <= REPORT_WIDTH:
+            out.append(line)
+        else:
+            out += textwrap.wrap(line, REPORT_WIDTH, subsequent_indent="      ")
+    return "\n".join(out)
 
 
 def plot_family(table: Any, family: str, path: str | Path, *, kind: str = "box") -> Path:

@@ -1,4 +1,4 @@
-r"""Which assumption decides Table 1: a global sensitivity study of its outcome (issue 12).
+r"""Which assumption decides Table 1: a global sensitivity study of its outcome.
 
 The seed paper gives no hydraulic value, so every number of our Table 1 rests on assumed
 parameters (each with its source and plausible range in ``hedgedyn/data/default_params.toml``).

@@ -38,7 +38,8 @@ Output
 
 Each worker process caches the nominal arm, the tuned base gains per case and the controllers
 (:func:`run_one`); a perturbed arm is built per run (its loops compiled per plant until the
-plant's parameters are inputs of the compiled loops, issue 20 item 1).
+plant's parameters are inputs of the compiled loops:
+:attr:`hedgedyn.plant.HydraulicArm.parametric`).
 """
 
 from __future__ import annotations
@@ -69,16 +70,24 @@ from hedgedyn.errors import (
     SweepError,
 )
 from hedgedyn.paper.data import CONTROLLERS
+from hedgedyn.params import HydraulicParams, load_params
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import ENGINES, simulate
 from hedgedyn.simulation.grid import sample_count
 from hedgedyn.studies.batch import BACKENDS, BatchError, RowError, iter_batches
-from hedgedyn.studies.perturbations import FAMILIES, Scenario, build_run, sample_family
+from hedgedyn.studies.perturbations import (
+    FAMILIES,
+    Scenario,
+    build_run,
+    perturbed_arm,
+    sample_family,
+)
 
 __all__ = [
     "BACKENDS",
     "COLUMNS",
     "DEFAULT_SWEEP_ENGINE",
+    "PlantSpec",
     "RunSpec",
     "SweepError",
     "SweepInterrupted",
@@ -96,7 +105,7 @@ __all__ = [
 #: Version of the run-id recipe and the row layout; bump when either changes.
 #: Engine of sweep runs unless told otherwise (it has the sensor models the families use).
 DEFAULT_SWEEP_ENGINE: Final[str] = "rk4"
-_FORMAT: Final[int] = 2  # 2: the engine is an input (issue 11)
+_FORMAT: Final[int] = 2  # 2: the engine is an input
 _N_JOINTS: Final[int] = 4
 _METRICS: Final[tuple[str, ...]] = ("mae", "rmse", "max_error", "overshoot", "tracking_time")
 
@@ -120,12 +129,117 @@ COLUMNS: Final[tuple[tuple[str, str], ...]] = (
     ("dt", "float64"),
     ("engine", "string"),
     *_scenario_columns(),
+    ("params", "string"),
+    ("cylinder_model", "string"),
+    ("valve_model", "string"),
     ("success", "bool"),
     ("error", "string"),
     ("t_end", "float64"),
     ("idas_steps", "int64"),
     *((f"{m}_{j + 1}", "float64") for m in _METRICS for j in range(_N_JOINTS)),
 )
+
+
+#: The plant columns of a table written before they existed: the shipped plant.
+_DEFAULT_PLANT_COLUMNS: Final[dict[str, str]] = {
+    "params": "",
+    "cylinder_model": "load-pressure",
+    "valve_model": "linear",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class PlantSpec:
+    """The nominal plant of a sweep: a parameter file and the actuator models.
+
+    Build it with :meth:`from_file`, which reads and validates the file at once (a sweep's
+    workers then read the same bytes: the file's SHA-256 is part of the spec and checked).
+    The default is the shipped plant (:meth:`hedgedyn.plant.HydraulicArm.default`).
+    """
+
+    params: str = ""
+    """Path of the TOML parameter file (:func:`hedgedyn.params.load_params`); ``""``: the
+    shipped defaults."""
+    params_sha256: str = ""
+    """SHA-256 of the file's bytes (``""`` for the shipped defaults)."""
+    cylinder_model: str = "load-pressure"
+    """``"load-pressure"`` or ``"two-chamber"``."""
+    valve_model: str = "linear"
+    """``"linear"`` or ``"orifice"`` (the two-chamber model needs ``"orifice"``)."""
+
+    @classmethod
+    def from_file(
+        cls,
+        params: str | Path | None = None,
+        *,
+        cylinder_model: str = "load-pressure",
+        valve_model: str | None = None,
+    ) -> PlantSpec:
+        """The spec of the plant of ``params`` (a TOML file; the shipped set if None).
+
+        Raises
+        ------
+        hedgedyn.errors.DataNotFoundError
+            If the file does not exist.
+        hedgedyn.errors.InputError
+            If it is not a valid parameter file (the same checks as
+            :func:`~hedgedyn.params.load_params`, ranges included) or the models are unknown
+            or do not go together.
+        """
+        if cylinder_model not in ("load-pressure", "two-chamber"):
+            raise InputError(
+                f"cylinder_model must be 'load-pressure' or 'two-chamber', got {cylinder_model!r}"
+            )
+        if valve_model is None:
+            valve_model = "orifice" if cylinder_model == "two-chamber" else "linear"
+        if valve_model not in ("linear", "orifice"):
+            raise InputError(f"valve_model must be 'linear' or 'orifice', got {valve_model!r}")
+        if cylinder_model == "two-chamber" and valve_model != "orifice":
+            raise InputError(
+                "cylinder_model 'two-chamber' needs valve_model 'orifice' (the four metering "
+                f"edges), got {valve_model!r}"
+            )
+        path, digest = "", ""
+        if params is not None:
+            load_params(params)  # every check of the file, now (one line naming it)
+            path = str(params)
+            digest = hashlib.sha256(Path(params).read_bytes()).hexdigest()
+        return cls(path, digest, cylinder_model, valve_model)
+
+    def columns(self) -> dict[str, str]:
+        """The plant's columns of the sweep table."""
+        label = f"{self.params} (sha256 {self.params_sha256[:16]})" if self.params else ""
+        return {
+            "params": label,
+            "cylinder_model": self.cylinder_model,
+            "valve_model": self.valve_model,
+        }
+
+    def hydraulic_params(self) -> HydraulicParams:
+        """The parameter set; the file is read again and must hold the same bytes.
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            If the file changed since the spec was made.
+        """
+        if not self.params:
+            return load_params()
+        raw = Path(self.params).read_bytes()
+        if hashlib.sha256(raw).hexdigest() != self.params_sha256:
+            raise InputError(
+                f"parameter file {self.params!r} changed since the sweep was planned (its "
+                "SHA-256 differs); plan the sweep again"
+            )
+        return load_params(self.params)
+
+    def nominal_arm(self) -> HydraulicArm:
+        """The nominal arm of this plant (:meth:`hedgedyn.plant.HydraulicArm.default`)."""
+        return HydraulicArm.default(
+            params=None if not self.params else self.hydraulic_params(),
+            cylinder_model=self.cylinder_model,  # type: ignore[arg-type]
+            valve_model=self.valve_model,  # type: ignore[arg-type]
+        )
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -180,6 +294,8 @@ class RunSpec:
     engine: str = DEFAULT_SWEEP_ENGINE
     """Engine of :func:`hedgedyn.simulate` (``"rk4"``: the compiled loop, which has the sensor
     models the families need)."""
+    plant: PlantSpec = PlantSpec()
+    """The nominal plant (the shipped one by default): its parameter file and models."""
 
     def inputs(self) -> dict[str, Any]:
         """The run's inputs as a flat dict (the table's input columns)."""
@@ -191,24 +307,33 @@ class RunSpec:
             "dt": float(self.dt),
             "engine": str(self.engine),
             **self.scenario.to_dict(),
+            **self.plant.columns(),
         }
 
     @property
     def run_id(self) -> str:
-        """Deterministic id: SHA-256 of the canonical JSON of the inputs, 20 hex digits."""
-        text = json.dumps({"format": _FORMAT, **self.inputs()}, sort_keys=True)
+        """Deterministic id: SHA-256 of the canonical JSON of the inputs, 20 hex digits (the
+        plant's columns count only for another plant than the shipped one, so the ids of
+        the shipped plant's runs are those of earlier versions)."""
+        inputs = self.inputs()
+        if self.plant == PlantSpec():
+            for key in _DEFAULT_PLANT_COLUMNS:
+                del inputs[key]
+        else:  # the file's content, not its path, identifies the plant
+            inputs["params"] = self.plant.params_sha256
+        text = json.dumps({"format": _FORMAT, **inputs}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 def available_controllers(
-    names: Iterable[str], cases: Iterable[str] = ("top",)
+    names: Iterable[str], cases: Iterable[str] = ("top",), plant: PlantSpec | None = None
 ) -> tuple[list[str], dict[str, str]]:
     """Split controller names into those that can be built and those pending, with reasons.
 
     Each controller is built once per case on the nominal arm (as :func:`run_one` does); one
     whose construction raises :class:`NotImplementedError`, :class:`ImportError` or
-    :class:`FileNotFoundError` (e.g. ``"ANFIS-PID"`` before its networks are trained,
-    issue 5) is pending, so that a sweep does not fill its table with runs that cannot start.
+    :class:`FileNotFoundError` (e.g. ``"ANFIS-PID"`` before its networks are trained)
+    is pending, so that a sweep does not fill its table with runs that cannot start.
     The built controllers stay in this process's cache.
 
     Raises
@@ -223,7 +348,7 @@ def available_controllers(
             raise InputError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
         try:
             for case in cases:
-                _controller(name, case)
+                _controller(name, case, plant or PlantSpec())
         except (NotImplementedError, ImportError, FileNotFoundError) as exc:
             pending[name] = f"{type(exc).__name__}: {exc}"
             continue
@@ -241,6 +366,7 @@ def plan_sweep(
     t_final: float = 10.0,
     dt: float = 1e-3,
     engine: str = "rk4",
+    plant: PlantSpec | None = None,
 ) -> list[RunSpec]:
     """The runs of a sweep, in a fixed order (family, sample, controller).
 
@@ -261,12 +387,17 @@ def plan_sweep(
     engine : {"rk4", "sampled", "continuous"}
         Engine of every run (:data:`hedgedyn.simulation.ENGINES`); ``"continuous"`` has no
         sensor models, so the families with sensor noise fail on it.
+    plant : PlantSpec, optional
+        The nominal plant (:meth:`PlantSpec.from_file`); the shipped one by default.
 
     Raises
     ------
     hedgedyn.errors.InputError
         On an unknown family, controller or engine, duplicate names, or no controller.
     """
+    plant = PlantSpec() if plant is None else plant
+    if not isinstance(plant, PlantSpec):
+        raise InputTypeError(f"plant must be a PlantSpec, got {type(plant).__name__}")
     ctrls, fams = check_plan(
         controllers, families, samples, seed=seed, t_final=t_final, dt=dt, engine=engine
     )
@@ -275,7 +406,8 @@ def plan_sweep(
     for fam in fams:
         for i, sc in enumerate(sample_family(fam, samples, seed=seed, t_final=t_final, case=case)):
             specs.extend(
-                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine) for c in ctrls
+                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine, plant=plant)
+                for c in ctrls
             )
     return specs
 
@@ -333,19 +465,20 @@ def check_plan(
 _CACHE: dict[Any, Any] = {}
 
 
-def _nominal_arm() -> Any:
-    if "arm" not in _CACHE:
-        _CACHE["arm"] = HydraulicArm.default()
-    return _CACHE["arm"]
-
-
-def _controller(name: str, case: str) -> Any:
-    key = ("ctrl", name, case)
+def _nominal_arm(plant: PlantSpec) -> Any:
+    key = ("arm", plant)
     if key not in _CACHE:
-        tkey = ("tuned", case)
+        _CACHE[key] = HydraulicArm.default() if plant == PlantSpec() else plant.nominal_arm()
+    return _CACHE[key]
+
+
+def _controller(name: str, case: str, plant: PlantSpec) -> Any:
+    key = ("ctrl", name, case, plant)
+    if key not in _CACHE:
+        tkey = ("tuned", case, plant)
         if tkey not in _CACHE:
-            _CACHE[tkey] = paper.base_gains(case, _nominal_arm())
-        _CACHE[key] = paper.controller(name, _nominal_arm(), case=case, tuned=_CACHE[tkey])
+            _CACHE[tkey] = paper.base_gains(case, _nominal_arm(plant))
+        _CACHE[key] = paper.controller(name, _nominal_arm(plant), case=case, tuned=_CACHE[tkey])
     return _CACHE[key]
 
 
@@ -364,10 +497,18 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": spec.run_id, **spec.inputs()}
     try:
         sc = spec.scenario
-        nominal = _nominal_arm()
-        plant = nominal if sc.nominal_plant else None
+        nominal = _nominal_arm(spec.plant)
+        if sc.nominal_plant:
+            plant = nominal
+        else:
+            plant = perturbed_arm(
+                sc,
+                params=spec.plant.hydraulic_params(),
+                cylinder_model=spec.plant.cylinder_model,
+                valve_model=spec.plant.valve_model,
+            )
         inputs = build_run(sc, t_final=spec.t_final, dt=spec.dt, plant=plant, nominal=nominal)
-        ctrl = _controller(spec.controller, sc.case)
+        ctrl = _controller(spec.controller, sc.case, spec.plant)
         res = simulate(
             inputs.plant,
             ctrl,
@@ -483,6 +624,11 @@ def read_table(path: str | Path) -> Any:
             f"results file {str(src)!r} cannot be read as {what} (corrupt, truncated or "
             f"another format?): {_reason(exc)}"
         ) from None
+    for name, value in _DEFAULT_PLANT_COLUMNS.items():  # a table from before these columns
+        if name not in table.column_names:
+            import pyarrow as pa
+
+            table = table.append_column(name, pa.array([value] * table.num_rows, pa.string()))
     missing = [n for n, _ in COLUMNS if n not in table.column_names]
     if missing:
         shown = ", ".join(missing[:4]) + (", ..." if len(missing) > 4 else "")
