@@ -238,3 +238,24 @@ def test_issue20_table1_carries_the_integration_error(arm) -> None:
     assert to_json(plain)["PID"]["integration_error"] is None
     with raises(InputError, match="accuracy must be in \\(0, 1\\) or None, got 0"):
         run_table1("top", ["PID"], plant=arm, t_final=1.0, accuracy=0)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def test_item10_table1_fits_a_100_column_terminal(result) -> None:
+    import dataclasses
+
+    text = format_table(result)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    # the numbers are all still there: ours beside the paper's, MAE block then RMSE block
+    m = result.runs["FPID"].metrics()
+    for j in range(4):
+        assert f"{m.mae[j]:.6f} / {paper.TABLE1['FPID']['mae'][j]:.6f}" in text
+        assert f"{m.rmse[j]:.6f} / {paper.TABLE1['FPID']['rmse'][j]:.6f}" in text
+    assert text.index("MAE ANFIS-PID") < text.index("RMSE PID")
+    # a long networks folder is wrapped, not cut
+    long = dataclasses.replace(
+        result, parameters={**result.parameters, "anfis_networks": "/x" * 80 + "/optimised_top"}
+    )
+    text = format_table(long)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    assert "/x" * 80 + "/optimised_top" in "".join(text.split())  # wrapped, all of it

@@ -17,6 +17,7 @@ with the solver's message; no placeholder numbers are ever shown.
 from __future__ import annotations
 
 import functools
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -393,22 +394,20 @@ def format_table(result: Table1Result) -> str:
         lines.append(f"ANFIS-PID networks: {where}, trained on the {source!r} source.")
     lines.append("")
     names = CONTROLLERS
-    head = f"{'joint':>5} | " + " | ".join(f"{'MAE ' + n:^21}" for n in names)
-    head += " || " + " | ".join(f"{'RMSE ' + n:^21}" for n in names)
-    lines += [head, "-" * len(head)]
     metrics = {n: r.metrics() for n, r in result.runs.items()}
     rtol = result.parameters.get("accuracy") or RTOL
-    for j in range(4):
-        cells = []
-        for key in ("mae", "rmse"):
+    # one block per metric (the paper's two halves), so that a row fits a terminal
+    for key in ("mae", "rmse"):
+        head = f"{'joint':>5} | " + " | ".join(f"{key.upper() + ' ' + n:^21}" for n in names)
+        lines += [head, "-" * len(head)]
+        for j in range(4):
             row = []
             for n in names:
                 ours = _cell(result.runs[n], key, j, rtol) if n in metrics else "failed  "
                 theirs = _fmt(TABLE1[n][key][j]) if result.case == "top" else "   n/a  "
                 row.append(f"{ours:>9} / {theirs}")
-            cells.append(" | ".join(row))
-        lines.append(f"{j + 1:>5} | " + " || ".join(cells))
-    lines.append("")
+            lines.append(f"{j + 1:>5} | " + " | ".join(row))
+        lines.append("")
     ratios = _ratios(result)
     lines.append("ANFIS-PID as a percentage of PID and FPID (ours / paper's text):")
     for key, quoted in TABLE1_RATIOS_TEXT.items():
@@ -428,4 +427,20 @@ def format_table(result: Table1Result) -> str:
             for j in range(4)
         )
     )
-    return "\n".join(lines)
+    return "\n".join(_fit(lines))
+
+
+#: Longest line of :func:`format_table` (a terminal's 100 columns).
+REPORT_WIDTH: int = 100
+
+
+def _fit(lines: Sequence[str], width: int = REPORT_WIDTH) -> list[str]:
+    """The lines, each longer than ``width`` wrapped at spaces (indented under its start)."""
+    out: list[str] = []
+    for line in lines:
+        if len(line) <= width:
+            out.append(line)
+            continue
+        indent = " " * (len(line) - len(line.lstrip()) + 4)
+        out += textwrap.wrap(line, width, subsequent_indent=indent, break_on_hyphens=False)
+    return out
