@@ -524,7 +524,12 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
     )
     p.add_argument("--case", choices=CASES, default="top", help="trimming case")
-    p.add_argument("--json", metavar="PATH", help="write the results as JSON ('-': stdout)")
+    p.add_argument(
+        "--json",
+        metavar="PATH",
+        help="write the results as JSON ('-': stdout, which then holds only the JSON; the "
+        "table goes to stderr)",
+    )
     p.add_argument(
         "--timeseries",
         metavar="PATH",
@@ -605,7 +610,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="fit the paper's unstated PID gains to its PID row, predict its other rows",
         formatter_class=_Formatter,
     )
-    p.add_argument("--json", metavar="PATH", help="write the study as JSON ('-': stdout)")
+    p.add_argument(
+        "--json",
+        metavar="PATH",
+        help="write the study as JSON ('-': stdout, which then holds only the JSON; the "
+        "report goes to stderr)",
+    )
     p.add_argument(
         "--quick",
         action="store_true",

@@ -150,6 +150,7 @@ def built(tmp_path_factory):
     return proc, out
 
 
+@pytest.mark.timeout(900)  # the first test of the module's build pays for it (minutes, loaded)
 def test_item16_nitpicky_build_is_clean_without_network(built) -> None:
     proc, _ = built
     warnings = [line for line in proc.stderr.splitlines() if "WARNING" in line or "ERROR" in line]
@@ -314,6 +315,7 @@ def test_item10_the_docs_extra_bundles_mathjax() -> None:
     assert '"sphinx-mathjax-offline"' in conf
 
 
+@pytest.mark.timeout(900)  # builds the docs if it runs first
 def test_item10_built_pages_render_math_without_the_network(built) -> None:
     pytest.importorskip("sphinx-mathjax-offline")
     _, out = built

@@ -39,6 +39,7 @@ from hedgedyn.studies.sweep import read_table
 __all__ = [
     "METRICS",
     "PLOT_KINDS",
+    "REPORT_WIDTH",
     "degradation",
     "format_report",
     "paired_comparison",
