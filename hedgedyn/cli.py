@@ -273,9 +273,17 @@ def _names(text: str) -> list[str]:
 
 def _plant(args: argparse.Namespace) -> PlantSpec:
     """The nominal plant of ``--params``, ``--cylinder-model`` and ``--valve-model``."""
-    return PlantSpec.from_file(
-        args.params, cylinder_model=args.cylinder_model, valve_model=args.valve_model
-    )
+    try:
+        return PlantSpec.from_file(
+            args.params,
+            cylinder_model=args.cylinder_model,
+            valve_model=args.valve_model,
+            outside_range="warn" if args.allow_outside_range else "error",
+        )
+    except InputError as exc:  # the API's keyword -> the option
+        raise InputError(
+            str(exc).replace("pass outside_range='warn'", "pass --allow-outside-range")
+        ) from None
 
 
 def _check_sweep_options(args: argparse.Namespace) -> None:
@@ -455,6 +463,12 @@ def _add_sweep_arguments(parser: argparse.ArgumentParser, *, with_out: bool = Tr
         help="the nominal plant's hydraulic parameters, a TOML file in the format of the "
         "shipped one (hedgedyn.params.load_params; default: the shipped set); the "
         "controllers are tuned on it and the families perturb it",
+    )
+    parser.add_argument(
+        "--allow-outside-range",
+        action="store_true",
+        help="accept a --params value outside its declared range, with a warning (by "
+        "default it is refused)",
     )
     parser.add_argument(
         "--cylinder-model",

@@ -931,7 +931,11 @@ def test_item7_sweep_and_robustness_take_a_users_plant(tmp_path, capsys) -> None
     [
         (["--params", "{tmp}/missing.toml"], "no parameter file '{tmp}/missing.toml'"),
         (["--params", "{tmp}/bad.toml"], "parameter file '{tmp}/bad.toml' is not a valid TOML"),
-        (["--params", "{tmp}/wide.toml"], "outside its declared range"),
+        (
+            ["--params", "{tmp}/wide.toml"],
+            "outside its declared range [500000000.0, 1400000000.0] (the range of the "
+            "parameter file); pass --allow-outside-range",
+        ),
         (["--cylinder-model", "two-chamber", "--valve-model", "linear"], "needs valve_model"),
     ],
 )
@@ -948,3 +952,17 @@ def test_item7_a_bad_plant_option_is_one_line_before_any_run(
             cmd += ["--out-dir", str(tmp_path / "rep")]
         assert main([*cmd, *extra, "--no-progress"]) == 2
         assert match.format(tmp=tmp_path) in _one_error_line(capsys.readouterr().err)
+
+
+def test_item7_allow_outside_range_accepts_the_value_with_a_warning(tmp_path, monkeypatch) -> None:
+    from hedgedyn.errors import HedgedynWarning
+
+    text = _stiff_params_file(tmp_path).read_text()
+    (tmp_path / "wide.toml").write_text(text.replace("value = 1.3e9", "value = 3e9"))
+    _refuse_to_run(monkeypatch)  # the checks pass: the first long step is reached
+    argv = ["sweep", "--out", str(tmp_path / "r.parquet"), "--params", str(tmp_path / "wide.toml")]
+    with (
+        pytest.warns(HedgedynWarning, match="supply.bulk_modulus = 3000000000.0 lies outside"),
+        pytest.raises(AssertionError, match="a long step ran"),
+    ):
+        main([*argv, "--allow-outside-range", "--no-progress"])

@@ -166,6 +166,9 @@ class PlantSpec:
     """``"load-pressure"`` or ``"two-chamber"``."""
     valve_model: str = "linear"
     """``"linear"`` or ``"orifice"`` (the two-chamber model needs ``"orifice"``)."""
+    outside_range: str = "error"
+    """A value of the file outside its declared range: ``"error"`` (refused) or ``"warn"``
+    (accepted with a warning), as in :func:`~hedgedyn.params.load_params`."""
 
     @classmethod
     def from_file(
@@ -174,6 +177,7 @@ class PlantSpec:
         *,
         cylinder_model: str = "load-pressure",
         valve_model: str | None = None,
+        outside_range: str = "error",
     ) -> PlantSpec:
         """The spec of the plant of ``params`` (a TOML file; the shipped set if None).
 
@@ -201,10 +205,11 @@ class PlantSpec:
             )
         path, digest = "", ""
         if params is not None:
-            load_params(params)  # every check of the file, now (one line naming it)
+            # every check of the file, now (one line naming it)
+            load_params(params, outside_range=outside_range)  # type: ignore[arg-type]
             path = str(params)
             digest = hashlib.sha256(Path(params).read_bytes()).hexdigest()
-        return cls(path, digest, cylinder_model, valve_model)
+        return cls(path, digest, cylinder_model, valve_model, outside_range)
 
     def columns(self) -> dict[str, str]:
         """The plant's columns of the sweep table."""
@@ -231,7 +236,7 @@ class PlantSpec:
                 f"parameter file {self.params!r} changed since the sweep was planned (its "
                 "SHA-256 differs); plan the sweep again"
             )
-        return load_params(self.params)
+        return load_params(self.params, outside_range=self.outside_range)  # type: ignore[arg-type]
 
     def nominal_arm(self) -> HydraulicArm:
         """The nominal arm of this plant (:meth:`hedgedyn.plant.HydraulicArm.default`)."""
