@@ -30,6 +30,7 @@ __all__ = [
     "cache_dir",
     "check_output_dir",
     "check_output_path",
+    "fit_lines",
     "json_text",
     "make_output_dir",
     "strict_json",
@@ -167,6 +168,25 @@ def make_output_dir(path: str | os.PathLike[str], *, what: str = "output folder"
     except OSError as exc:
         raise InputError(f"{what} {str(target)!r}: {exc.strerror or exc}") from None
     return target
+
+
+#: Longest line of a report printed to a terminal.
+REPORT_WIDTH: int = 100
+
+
+def fit_lines(lines: list[str], width: int = REPORT_WIDTH) -> list[str]:
+    """``lines`` for a terminal: each longer than ``width`` wrapped at spaces, its
+    continuation indented four columns under its start (tables are laid out to fit)."""
+    import textwrap
+
+    out: list[str] = []
+    for line in lines:
+        if len(line) <= width:
+            out.append(line)
+            continue
+        indent = " " * (len(line) - len(line.lstrip()) + 4)
+        out += textwrap.wrap(line, width, subsequent_indent=indent, break_on_hyphens=False)
+    return out
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], Any]) -> Path:

@@ -220,6 +220,7 @@ def test_cli_calibrate_fits_the_paper_pid_row(tmp_path, capsys):
     assert code == 0
     text = capsys.readouterr().out
     assert "FITTED" in text and "PREDICTED" in text
+    assert max(len(line) for line in text.splitlines()) <= 100  # a terminal's width
     data = json.loads(out.read_text())
     prim = data["primary"]
     assert prim["fitted"] is True

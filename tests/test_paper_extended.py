@@ -175,3 +175,25 @@ def test_issue20_unchecked_tables_say_so(arm) -> None:
     assert "not estimated" in format_extended(table)
     with raises(InputError, match="rtol must be in"):
         run_extended("top", ["PID"], plant=arm, engine="rk4", t_final=0.2, accuracy=5.0)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def test_item10_extended_and_model_error_reports_fit_100_columns(arm) -> None:
+    table = run_extended("top", ("PID", "FF+PID"), plant=arm, engine="rk4", t_final=0.2)
+    text = format_extended(table)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    mae = table.runs["FF+PID"].metrics().mae
+    assert all(f"{v:.3e}" in text for v in mae)  # the numbers are all there
+    errors = [e for e in MODEL_ERRORS if e.name == "nominal"]
+    res = run_model_error(
+        "top",
+        plant_for=_perturbed([]),
+        controllers=("PID", "FF+PID"),
+        errors=errors,
+        nominal=arm,
+        t_final=0.2,
+    )
+    text = format_model_error(res)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    for j, v in enumerate(res.mae["nominal", "FF+PID"]):
+        assert f"{v:9.2e}" in text and f"joint {j + 1}" in text

@@ -182,3 +182,12 @@ def test_nominal_design_evaluation() -> None:
     )
     assert y.shape == (len(sens.OUTPUTS),) and np.all(np.isfinite(y))
     assert np.all(y[12:] > 0) and np.all(y[12:] < 5)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def test_item10_the_report_fits_a_100_column_terminal() -> None:
+    res, _, _ = sens.morris_screening(8, factors=FACTORS, run=_linear, seed=1)
+    res = sens.sobol_indices(res, 64, top=3, factors=FACTORS, run=_linear, seed=1)
+    text = sens.format_report(res)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    assert "relative importance" in text and "bootstrap intervals" in text

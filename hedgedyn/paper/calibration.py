@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hedgedyn._io import fit_lines
 from hedgedyn.control import PID, PIDGains
 from hedgedyn.control.anfis_pid import E_RANGE, EC_RANGE, AnfisGainSchedule, TrainSettings
 from hedgedyn.control.tuning import JointTuning, Tuned, closed_loop_error, max_sensitivity
@@ -1125,19 +1126,19 @@ def format_report(study: CalibrationStudy) -> str:
         lines.append("The PID row could not be fitted: no prediction.")
         return "\n".join(lines)
     pid = c.run.metrics()
-    lines += [
-        "Table 1, each cell calibrated hedgedyn / paper (rad); ANFIS-PID: expert source",
-        f"{'joint':>5} | {'PID MAE (fitted)':^19} | {'PID RMSE':^19} | {'FPID MAE':^19} | "
-        f"{'FPID RMSE':^19} | {'ANFIS-PID MAE':^19} | {'ANFIS-PID RMSE':^19}",
-    ]
-    for j in range(c.gains.n):
-        cells = [_cell(pid.mae[j], TABLE1["PID"]["mae"][j])]
-        cells.append(_cell(pid.rmse[j], TABLE1["PID"]["rmse"][j]))
-        for col, name in (("FPID", "FPID"), ("ANFIS-PID", "ANFIS-PID expert")):
-            m = p.runs[name].metrics() if name in p.runs else None
-            for key in ("mae", "rmse"):
+    lines.append("Table 1, each cell calibrated hedgedyn / paper (rad); ANFIS-PID: expert source")
+    # an MAE block and an RMSE block, so that a row fits a terminal's 100 columns
+    for key, label in (("mae", "MAE"), ("rmse", "RMSE")):
+        pid_head = "PID MAE (fitted)" if key == "mae" else "PID RMSE"
+        lines.append(
+            f"{'joint':>5} | {pid_head:^19} | {'FPID ' + label:^19} | {'ANFIS-PID ' + label:^19}"
+        )
+        for j in range(c.gains.n):
+            cells = [_cell(getattr(pid, key)[j], TABLE1["PID"][key][j])]
+            for col, name in (("FPID", "FPID"), ("ANFIS-PID", "ANFIS-PID expert")):
+                m = p.runs[name].metrics() if name in p.runs else None
                 cells.append(_cell(getattr(m, key)[j] if m else None, TABLE1[col][key][j]))
-        lines.append(f"{j + 1:>5} | " + " | ".join(cells))
+            lines.append(f"{j + 1:>5} | " + " | ".join(cells))
     lines += ["", "MAE as % of the PID's (ours / paper):"]
     for col, name in (
         ("FPID", "FPID"),
@@ -1223,4 +1224,4 @@ def format_report(study: CalibrationStudy) -> str:
             f"{_join(_paper_ratio('ANFIS-PID'), '.2f')} %; RMSE/MAE {_join(paper_ratio, '.2f')}"
             f"; tracking {_join(PID_TRACKING_TIMES, 'g')} s"
         )
-    return "\n".join(lines)
+    return "\n".join(fit_lines(lines))

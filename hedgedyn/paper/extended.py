@@ -34,6 +34,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from hedgedyn._io import fit_lines
 from hedgedyn.control import PID
 from hedgedyn.control.feedforward import FeedforwardPID
 from hedgedyn.control.mpc import MPCSettings, NonlinearMPC
@@ -347,7 +348,7 @@ def format_extended(result: ExtendedTable) -> str:
         )
     for n, reason in result.failed.items():
         lines.append(f"{n}: FAILED -- {reason}")
-    return "\n".join(lines)
+    return "\n".join(fit_lines(lines))
 
 
 def extended_to_json(result: ExtendedTable) -> dict[str, Any]:
@@ -647,31 +648,35 @@ def format_model_error(result: ModelErrorTable) -> str:
         "MAE (rad) per joint; [x]: the ratio to the PID's MAE in the same scenario",
         "",
     ]
-    head = f"{'scenario':<14} {'controller':<10} | " + " | ".join(
-        f"{'joint ' + str(j + 1):^19}" for j in range(4)
-    )
-    lines += [head, "-" * len(head)]
     rtol = p.get("accuracy") or RTOL
     bounds = 0
-    for err in result.errors:
-        pid = result.mae.get((err.name, "PID"))
-        for i, n in enumerate(result.controllers):
-            label = err.name if i == 0 else ""
-            key = (err.name, n)
-            if key in result.mae:
-                cells = []
-                e = result.errors_of.get(key)
-                for j, v in enumerate(result.mae[key]):
-                    ratio = f"[{v / pid[j]:.2g}]" if pid is not None and n != "PID" else ""
-                    if e is None or e.mae[j] < rtol * v:
-                        cells.append(f"{v:9.2e} {ratio:>9}")
-                    else:
-                        bounds += 1
-                        cells.append(f"<={v + e.mae[j]:.2e}{ratio:>9}")
-                lines.append(f"{label:<14} {n:<10} | " + " | ".join(cells))
-            else:
-                lines.append(f"{label:<14} {n:<10} | failed: {result.failed.get(key, '?')}")
-        lines.append("")
+    # two blocks of two joints each, so that a row fits a terminal's 100 columns
+    for block in ((0, 1), (2, 3)):
+        head = f"{'scenario':<14} {'controller':<10} | " + " | ".join(
+            f"{'joint ' + str(j + 1):^19}" for j in block
+        )
+        lines += [head, "-" * len(head)]
+        for err in result.errors:
+            pid = result.mae.get((err.name, "PID"))
+            for i, n in enumerate(result.controllers):
+                label = err.name if i == 0 else ""
+                key = (err.name, n)
+                if key in result.mae:
+                    cells = []
+                    e = result.errors_of.get(key)
+                    for j in block:
+                        v = result.mae[key][j]
+                        ratio = f"[{v / pid[j]:.2g}]" if pid is not None and n != "PID" else ""
+                        if e is None or e.mae[j] < rtol * v:
+                            cells.append(f"{v:9.2e} {ratio:>9}")
+                        else:
+                            bounds += 1  # each joint is in one block: counted once
+                            cells.append(f"<={v + e.mae[j]:.2e}{ratio:>9}")
+                    lines.append(f"{label:<14} {n:<10} | " + " | ".join(cells))
+                else:
+                    failed = result.failed.get(key, "?")
+                    lines.append(f"{label:<14} {n:<10} | failed: {failed}")
+            lines.append("")
     lines.append(_model_error_check(result, rtol, bounds))
     for err in result.errors:
         lines.append(f"  {err.name}: {err.description}")
@@ -681,7 +686,7 @@ def format_model_error(result: ModelErrorTable) -> str:
             f"{t['worst'] * 1e3:.1f} ms (period {t['period'] * 1e3:g} ms), {int(t['failed'])} "
             "not converged"
         )
-    return "\n".join(lines)
+    return "\n".join(fit_lines(lines))
 
 
 def _model_error_check(result: ModelErrorTable, rtol: float, bounds: int) -> str:

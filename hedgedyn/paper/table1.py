@@ -17,7 +17,6 @@ with the solver's message; no placeholder numbers are ever shown.
 from __future__ import annotations
 
 import functools
-import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -427,20 +426,4 @@ def format_table(result: Table1Result) -> str:
             for j in range(4)
         )
     )
-    return "\n".join(_fit(lines))
-
-
-#: Longest line of :func:`format_table` (a terminal's 100 columns).
-REPORT_WIDTH: int = 100
-
-
-def _fit(lines: Sequence[str], width: int = REPORT_WIDTH) -> list[str]:
-    """The lines, each longer than ``width`` wrapped at spaces (indented under its start)."""
-    out: list[str] = []
-    for line in lines:
-        if len(line) <= width:
-            out.append(line)
-            continue
-        indent = " " * (len(line) - len(line.lstrip()) + 4)
-        out += textwrap.wrap(line, width, subsequent_indent=indent, break_on_hyphens=False)
-    return out
+    return "\n".join(_io.fit_lines(lines))

@@ -23,14 +23,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
 
-from hedgedyn._io import atomic_write, make_output_dir, write_text
+from hedgedyn._io import atomic_write, fit_lines, make_output_dir, write_text
 from hedgedyn.errors import InputError, InputTypeError
 from hedgedyn.paper.data import CONTROLLERS
 from hedgedyn.studies.perturbations import FAMILIES
@@ -285,13 +284,7 @@ def format_report(table: Any) -> str:
         "the controller had the smaller error.",
     ]
     # a terminal's width: a line longer than REPORT_WIDTH (a long family description) wraps
-    out: list[str] = []
-    for line in lines:
-        if len(line) <= REPORT_WIDTH:
-            out.append(line)
-        else:
-            out += textwrap.wrap(line, REPORT_WIDTH, subsequent_indent="      ")
-    return "\n".join(out)
+    return "\n".join(fit_lines(lines, REPORT_WIDTH))
 
 
 def plot_family(table: Any, family: str, path: str | Path, *, kind: str = "box") -> Path:

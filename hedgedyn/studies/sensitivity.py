@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn import paper
-from hedgedyn._io import atomic_write, make_output_dir, write_json, write_text
+from hedgedyn._io import atomic_write, fit_lines, make_output_dir, write_json, write_text
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import HedgedynWarning, InputError, MissingDependencyError
 from hedgedyn.hydraulic import ActuatorSet
@@ -796,7 +796,7 @@ def format_report(result: SensitivityResult) -> str:
         )
     if result.s1 is not None and result.st is not None:
         lines += ["", *_sobol_lines(result)]
-    return "\n".join(lines)
+    return "\n".join(fit_lines(lines))
 
 
 #: Below this base sample the report warns that the bootstrap intervals are not reliable.
