@@ -871,7 +871,7 @@ def test_item9_table1_names_the_networks_folder_it_loaded(tmp_path, capsys) -> N
     shutil.copytree(paper_anfis.default_data_dir(), nets)
     argv = ["table1", "--t-final", "0.01", "--no-progress", "--json", str(tmp_path / "t.json")]
     assert main([*argv, "--anfis-dir", str(nets)]) == 0
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())  # a long line is wrapped at 100 columns
     folder = str(nets / "optimised_top")
     assert f"ANFIS-PID networks: loaded from {folder!r}, trained on the 'optimised'" in out
     assert _strict((tmp_path / "t.json").read_text())["parameters"]["anfis_networks"] == folder
