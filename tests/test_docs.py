@@ -137,6 +137,7 @@ def built(tmp_path_factory):
     """One nitpicky, warnings-as-errors build of the docs, offline (about 30 s)."""
     pytest.importorskip("sphinx_autodoc_typehints")
     pytest.importorskip("sphinxarg")
+    pytest.importorskip("sphinx-mathjax-offline")  # the docs extra's bundled MathJax
     import os
     import subprocess
     import sys
@@ -317,7 +318,6 @@ def test_item10_the_docs_extra_bundles_mathjax() -> None:
 
 @pytest.mark.timeout(900)  # builds the docs if it runs first
 def test_item10_built_pages_render_math_without_the_network(built) -> None:
-    pytest.importorskip("sphinx-mathjax-offline")
     _, out = built
     html = out / "html"
     pages = sorted(html.rglob("*.html"))
