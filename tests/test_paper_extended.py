@@ -139,10 +139,11 @@ def test_cli_extended_prints_both_tables(capsys) -> None:
             "-",
         ]
     )
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
     assert code == 0
-    assert "Table 1 extended" in out and "Model-error table" in out
-    data = json.loads(out[out.index("{\n") :])
+    # with --json -, stdout holds only the JSON and the tables go to stderr
+    assert "Table 1 extended" in captured.err and "Model-error table" in captured.err
+    data = json.loads(captured.out)
     assert set(data) == {"table1_extended", "model_error"}
     assert "NMPC" not in data["table1_extended"]
     assert main(["table1", "--extended", "--initial", "zero"]) == 2
