@@ -335,7 +335,7 @@ def test_load_params_missing_file(tmp_path) -> None:
 @pytest.mark.parametrize("content", [b"[supply\n", b"x = = 1\n", b"\xff\xfe[supply]\x80"])
 def test_load_params_not_toml(tmp_path, content) -> None:
     (tmp_path / "p.toml").write_bytes(content)
-    with raises(ValueError, match="p.toml is not a valid TOML file"):
+    with raises(ValueError, match="p.toml' is not a valid TOML file"):
         load_params(tmp_path / "p.toml")
 
 
