@@ -112,8 +112,7 @@ def test_table1_json_equals_the_loop_by_hand_and_is_reproducible(
 
 def test_table1_json_to_stdout(capsys) -> None:
     assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
-    out = capsys.readouterr().out
-    data = _strict(out[out.index("\n{") + 1 :])
+    data = _strict(capsys.readouterr().out)  # stdout holds only the JSON
     assert set(data["PID"]) >= {"mae", "rmse"} and data["scenario"]["case"] == "top"
 
 
@@ -431,8 +430,7 @@ def test_item5_output_paths_are_checked_before_anything_runs(
 def test_item5_json_dash_is_standard_output(tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
-    out = capsys.readouterr().out
-    assert _strict(out[out.index("\n{") + 1 :])["scenario"]["case"] == "top"
+    assert _strict(capsys.readouterr().out)["scenario"]["case"] == "top"
     assert list(tmp_path.iterdir()) == []  # no file named '-'
     assert main(["table1", "--timeseries", "-", "--no-progress"]) == 2  # Parquet is binary
     assert "give a file name" in _one_error_line(capsys.readouterr().err)
@@ -646,13 +644,13 @@ def test_sensitivity_writes_the_report_with_intervals(tmp_path, capsys, monkeypa
     ("extra", "match"),
     [
         (["--sobol-samples", "500"], "power of 2"),
-        (["--top", "13"], "top must be"),
-        (["--morris-r", "1"], "r must be"),
-        (["--conf-level", "1.5"], "conf_level"),
-        (["--num-resamples", "1"], "num_resamples"),
+        (["--top", "13"], "--top must be"),
+        (["--morris-r", "1"], "--morris-r must be"),
+        (["--conf-level", "1.5"], "--conf-level must"),
+        (["--num-resamples", "1"], "--num-resamples must"),
         (["--workers", "0"], "workers"),
         (["--workers", "2", "--backend", "inprocess"], "needs --backend process or dask"),
-        (["--batch-size", "0"], "batch_size"),
+        (["--batch-size", "0"], "--batch-size must be a positive integer, got 0"),
         (["--scheduler", "tcp://h:1"], "needs backend='dask'"),
         (["--t-final", "-1"], "--t-final"),
     ],
@@ -671,3 +669,327 @@ def test_sensitivity_checks_its_arguments_before_running(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("hedgedyn: error:") and match in err
+
+
+# ---------------------------------------------------------------------------- issue 21
+def test_item3_json_stdout_is_only_json(capsys, monkeypatch) -> None:
+    # a real run: stdout parses as JSON from its first character; the table is on stderr
+    assert main(["table1", "--t-final", "0.01", "--json", "-", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["scenario"]["case"] == "top"
+    assert "Table 1" in captured.err and "Table 1" not in captured.out
+    # without --json -, the table stays on stdout
+    assert main(["table1", "--t-final", "0.01", "--no-progress"]) == 0
+    assert "Table 1" in capsys.readouterr().out
+    # calibrate and table1 --extended: their studies replaced by stand-ins (minutes each);
+    # what is tested is where the CLI sends the report and the JSON
+    from hedgedyn.paper import calibration
+
+    monkeypatch.setattr(calibration, "calibration_study", lambda **kw: "study")
+    monkeypatch.setattr(calibration, "format_report", lambda study: "HUMAN REPORT")
+    monkeypatch.setattr(calibration, "to_json", lambda study: {"study": study})
+    assert main(["calibrate", "--quick", "--json", "-"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == {"study": "study"} and "HUMAN REPORT" in captured.err
+
+    class Done:
+        failed = False
+
+    for name in ("run_extended", "run_model_error"):
+        monkeypatch.setattr(cli, name, lambda *a, **k: Done())
+    for name in ("format_extended", "format_model_error"):
+        monkeypatch.setattr(cli, name, lambda table: "HUMAN TABLE")
+    for name in ("extended_to_json", "model_error_to_json"):
+        monkeypatch.setattr(cli, name, lambda table: {"n": 1})
+    assert main(["table1", "--extended", "--json", "-", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == {"model_error": {"n": 1}, "table1_extended": {"n": 1}}
+    assert "HUMAN TABLE" in captured.err
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["sensitivity", "--t-final", "-1"], "--t-final must be a positive time"),
+        (["sensitivity", "--t-final", "1e-9"], "shorter than one sample"),
+        (["sensitivity", "--t-final", "1e9"], "more than the limit"),
+        (["sensitivity", "--t-final", "0.0015"], "not a whole number of samples"),
+        (["sensitivity", "--sobol-n", "3"], "--sobol-n must be 0 (no Sobol stage) or a power"),
+        (["sensitivity", "--sobol-n", "-4"], "--sobol-n must be"),
+        (["sensitivity", "--top", "0"], "--top must be an integer in 1..12"),
+        (["sensitivity", "--morris-r", "0"], "--morris-r must be"),
+        (["sensitivity", "--seed", "-1"], "--seed must be a non-negative integer"),
+        (["sensitivity", "--workers", "0"], "--workers must be"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--seed", "-1"], "seed must be a non-negative"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--samples", "0"], "samples must be a positive"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--t-final", "1e9"], "more than the limit"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--families", "step,foo"], "unknown perturbation"),
+        (["sweep", "--out", "{tmp}/r.parquet", "--controllers", "PID,foo"], "unknown controller"),
+        (["robustness", "--out-dir", "{tmp}/rep", "--seed", "-1"], "seed must be a non-negative"),
+        (["robustness", "--out-dir", "{tmp}/rep", "--t-final", "0"], "t_final must be positive"),
+        (["train-anfis", "--out", "{tmp}/nets", "--epochs", "0"], "epochs must be a positive"),
+        (["train-anfis", "--out", "{tmp}/nets", "--seed", "-1"], "seed must be a non-negative"),
+        (["table1", "--nmpc", "all"], "--nmpc all needs --extended"),
+    ],
+)
+def test_item4_every_option_is_checked_before_any_work(
+    argv, match, tmp_path, monkeypatch, capsys
+) -> None:
+    from hedgedyn.paper import table1
+    from hedgedyn.studies import perturbations, sensitivity
+
+    def reached(*args, **kwargs):
+        raise AssertionError("work started before every option was checked")
+
+    _refuse_to_run(monkeypatch)
+    for module, name in [
+        (sensitivity, "evaluate"),
+        (sensitivity, "morris_screening"),
+        (sweep, "sample_family"),
+        (perturbations, "sample_family"),
+        (table1, "run_table1"),
+    ]:
+        monkeypatch.setattr(module, name, reached)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    if argv[0] == "sensitivity":
+        argv += ["--out-dir", str(tmp_path / "s")]
+    t0 = time.perf_counter()
+    assert main([*argv, "--no-progress"]) == 2
+    assert time.perf_counter() - t0 < 1.0  # the imports done, checking takes milliseconds
+    captured = capsys.readouterr()
+    assert match in _one_error_line(captured.err) and captured.out == ""
+    assert list(tmp_path.iterdir()) == []  # nothing written, no folder made
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["table1", "--json", "{tmp}/nonexistent/dir/t.json"], "{tmp}/nonexistent/dir"),
+        (["table1", "--timeseries", "{tmp}/no/t.parquet"], "{tmp}/no"),
+        (["table1", "--figures", "{tmp}/no/figs"], "{tmp}/no"),
+        (["calibrate", "--json", "{tmp}/no/c.json"], "{tmp}/no"),
+        (["sweep", "--out", "{tmp}/no/r.parquet"], "{tmp}/no"),
+        (["robustness", "--out-dir", "{tmp}/no/rep"], "{tmp}/no"),
+        (["sensitivity", "--out-dir", "{tmp}/no/sens"], "{tmp}/no"),
+        (["train-anfis", "--out", "{tmp}/no/nets"], "{tmp}/no"),
+    ],
+)
+def test_item6_a_missing_output_folder_is_an_error_naming_it(
+    argv, named, tmp_path, monkeypatch, capsys
+) -> None:
+    from hedgedyn.paper import calibration
+
+    _refuse_to_run(monkeypatch)
+    monkeypatch.setattr(calibration, "calibration_study", lambda **kw: 1 / 0)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert main([*argv, "--no-progress"] if argv[0] != "calibrate" else argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert repr(named.format(tmp=tmp_path)) in line and "does not exist" in line
+    assert list(tmp_path.iterdir()) == []  # no folder created
+
+
+def test_item6_an_output_folder_option_creates_that_one_folder(tmp_path, capsys) -> None:
+    # the figures folder does not exist, its parent does: made, and the figures written in it
+    argv = ["table1", "--t-final", "0.01", "--figures", str(tmp_path / "figs")]
+    assert main([*argv, "--figure-formats", "png", "--no-progress"]) == 0
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == [
+        "figure10_top.png",
+        "figure11_top.png",
+    ]
+
+
+def _corrupt_inputs(tmp: Path) -> dict[str, Path]:
+    """Input files a new user may hand a command by mistake, by name."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rng = np.random.default_rng(0)
+    files = {
+        "random.parquet": rng.bytes(100),
+        "truncated.parquet": b"PAR1garbagePAR1",
+        "binary.csv": rng.bytes(300),
+        "header.csv": b"a,b\n1,2\n",
+        "empty.csv": b"",
+    }
+    out = {}
+    for name, data in files.items():
+        (tmp / name).write_bytes(data)
+        out[name] = tmp / name
+    pq.write_table(pa.table({"a": [1]}), tmp / "other.parquet")
+    out["other.parquet"] = tmp / "other.parquet"
+    (tmp / "folder.parquet").mkdir()
+    out["folder.parquet"] = tmp / "folder.parquet"
+    out["missing.parquet"] = tmp / "missing.parquet"
+    return out
+
+
+def _broken_networks(tmp: Path, how: str) -> Path:
+    import shutil
+
+    root = tmp / f"nets_{how}"
+    shutil.copytree(paper_anfis.default_data_dir(), root)
+    folder = root / "optimised_top"
+    manifest = folder / "manifest.json"
+    first = folder / json.loads(manifest.read_text())["networks"][0][0]
+    if how == "network-json":
+        first.write_text("{bad")
+    elif how == "network-missing":
+        first.unlink()
+    elif how == "network-format":
+        first.write_text('{"format": "x"}')
+    elif how in ("manifest-networks", "manifest-no-networks"):
+        data = json.loads(manifest.read_text())
+        if how == "manifest-networks":
+            data["networks"] = 5
+        else:
+            del data["networks"]
+        manifest.write_text(json.dumps(data))
+    elif how == "manifest-json":
+        manifest.write_bytes(b"\x00\x01")
+    return root
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "random.parquet",
+        "truncated.parquet",
+        "binary.csv",
+        "header.csv",
+        "empty.csv",
+        "other.parquet",
+        "folder.parquet",
+        "missing.parquet",
+    ],
+)
+def test_item5_every_input_file_gets_one_line_naming_it(name, tmp_path, capsys) -> None:
+    path = _corrupt_inputs(tmp_path)[name]
+    argv = ["robustness", "--results", str(path), "--out-dir", str(tmp_path / "rep")]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err)
+    assert repr(str(path)) in line and line.isprintable() and len(line) < 400
+    assert not (tmp_path / "rep").exists()  # nothing written for a bad input
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        "network-json",
+        "network-missing",
+        "network-format",
+        "manifest-networks",
+        "manifest-no-networks",
+        "manifest-json",
+    ],
+)
+def test_item5_a_broken_anfis_dir_is_one_line_naming_the_file(how, tmp_path, capsys) -> None:
+    root = _broken_networks(tmp_path, how)
+    argv = ["table1", "--t-final", "0.01", "--anfis-dir", str(root), "--no-progress"]
+    assert main(argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert str(root / "optimised_top") in line
+
+
+def test_item9_table1_names_the_networks_folder_it_loaded(tmp_path, capsys) -> None:
+    import shutil
+
+    nets = tmp_path / "nets"
+    shutil.copytree(paper_anfis.default_data_dir(), nets)
+    argv = ["table1", "--t-final", "0.01", "--no-progress", "--json", str(tmp_path / "t.json")]
+    assert main([*argv, "--anfis-dir", str(nets)]) == 0
+    out = " ".join(capsys.readouterr().out.split())  # a long line is wrapped at 100 columns
+    folder = str(nets / "optimised_top")
+    assert f"ANFIS-PID networks: loaded from {folder!r}, trained on the 'optimised'" in out
+    assert _strict((tmp_path / "t.json").read_text())["parameters"]["anfis_networks"] == folder
+    assert main(argv) == 0  # the shipped ones
+    assert "ANFIS-PID networks: the ones shipped with hedgedyn" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("nmpc", ["all", "none", "table"])
+def test_item9_nmpc_without_extended_is_refused(nmpc, monkeypatch, capsys) -> None:
+    _refuse_to_run(monkeypatch)
+    assert main(["table1", "--nmpc", nmpc, "--no-progress"]) == 2
+    assert f"--nmpc {nmpc} needs --extended" in _one_error_line(capsys.readouterr().err)
+
+
+def _stiff_params_file(tmp: Path) -> Path:
+    """The shipped parameter file with a bulk modulus of 1.3 GPa (inside its range)."""
+    from hedgedyn.params import default_params_path
+
+    text = default_params_path().read_text()
+    edited = text.replace("bulk_modulus = { value = 690000000.0", "bulk_modulus = { value = 1.3e9")
+    assert edited != text
+    path = tmp / "stiff.toml"
+    path.write_text(edited)
+    return path
+
+
+def test_item7_sweep_and_robustness_take_a_users_plant(tmp_path, capsys) -> None:
+    from hedgedyn.params import load_params
+
+    params = _stiff_params_file(tmp_path)
+    argv = ["--controllers", "PID", "--families", "nominal", "--samples", "1"]
+    argv += ["--t-final", "0.05", "--backend", "inprocess", "--no-progress"]
+    out_user, out_default = tmp_path / "user.parquet", tmp_path / "default.parquet"
+    assert main(["sweep", *argv, "--out", str(out_user), "--params", str(params)]) == 0
+    assert main(["sweep", *argv, "--out", str(out_default)]) == 0
+    user = sweep.read_table(out_user).to_pylist()[0]
+    default = sweep.read_table(out_default).to_pylist()[0]
+    assert user["success"] and user["params"].startswith(f"{params} (sha256 ")
+    assert (user["cylinder_model"], user["valve_model"]) == ("load-pressure", "linear")
+    assert default["params"] == "" and user["run_id"] != default["run_id"]
+    # Oracle: the user's plant by hand through the public API, the PID tuned on it
+    arm = hd.HydraulicArm.default(params=load_params(params))
+    ref, x0 = hd.paper.reference("top"), hd.paper.initial_state("top", arm)
+    res = hd.simulate(arm, hd.paper.controller("PID", arm), ref, t_final=0.05, x0=x0, engine="rk4")
+    mae = [user[f"mae_{j}"] for j in range(1, 5)]
+    np.testing.assert_allclose(mae, res.metrics().mae, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(mae, [default[f"mae_{j}"] for j in range(1, 5)], rtol=1e-6, atol=0)
+    # robustness runs the same sweep on the same plant
+    rep = tmp_path / "rep"
+    assert main(["robustness", *argv, "--out-dir", str(rep), "--params", str(params)]) == 0
+    again = sweep.read_table(rep / "runs.parquet").to_pylist()[0]
+    assert again["run_id"] == user["run_id"] and again["mae_2"] == user["mae_2"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--params", "{tmp}/missing.toml"], "no parameter file '{tmp}/missing.toml'"),
+        (["--params", "{tmp}/bad.toml"], "parameter file '{tmp}/bad.toml' is not a valid TOML"),
+        (
+            ["--params", "{tmp}/wide.toml"],
+            "outside its declared range [500000000.0, 1400000000.0] (the range of the "
+            "parameter file); pass --allow-outside-range",
+        ),
+        (["--cylinder-model", "two-chamber", "--valve-model", "linear"], "needs valve_model"),
+    ],
+)
+def test_item7_a_bad_plant_option_is_one_line_before_any_run(
+    extra, match, tmp_path, monkeypatch, capsys
+) -> None:
+    (tmp_path / "bad.toml").write_text("[supply\n")
+    text = _stiff_params_file(tmp_path).read_text()
+    (tmp_path / "wide.toml").write_text(text.replace("value = 1.3e9", "value = 3e9"))
+    _refuse_to_run(monkeypatch)
+    extra = [a.format(tmp=tmp_path) for a in extra]
+    for cmd in (["sweep", "--out", str(tmp_path / "r.parquet")], ["robustness"]):
+        if cmd[0] == "robustness":
+            cmd += ["--out-dir", str(tmp_path / "rep")]
+        assert main([*cmd, *extra, "--no-progress"]) == 2
+        assert match.format(tmp=tmp_path) in _one_error_line(capsys.readouterr().err)
+
+
+def test_item7_allow_outside_range_accepts_the_value_with_a_warning(tmp_path, monkeypatch) -> None:
+    from hedgedyn.errors import HedgedynWarning
+
+    text = _stiff_params_file(tmp_path).read_text()
+    (tmp_path / "wide.toml").write_text(text.replace("value = 1.3e9", "value = 3e9"))
+    _refuse_to_run(monkeypatch)  # the checks pass: the first long step is reached
+    argv = ["sweep", "--out", str(tmp_path / "r.parquet"), "--params", str(tmp_path / "wide.toml")]
+    with (
+        pytest.warns(HedgedynWarning, match="supply.bulk_modulus = 3000000000.0 lies outside"),
+        pytest.raises(AssertionError, match="a long step ran"),
+    ):
+        main([*argv, "--allow-outside-range", "--no-progress"])

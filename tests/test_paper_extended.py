@@ -139,10 +139,11 @@ def test_cli_extended_prints_both_tables(capsys) -> None:
             "-",
         ]
     )
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
     assert code == 0
-    assert "Table 1 extended" in out and "Model-error table" in out
-    data = json.loads(out[out.index("{\n") :])
+    # with --json -, stdout holds only the JSON and the tables go to stderr
+    assert "Table 1 extended" in captured.err and "Model-error table" in captured.err
+    data = json.loads(captured.out)
     assert set(data) == {"table1_extended", "model_error"}
     assert "NMPC" not in data["table1_extended"]
     assert main(["table1", "--extended", "--initial", "zero"]) == 2
@@ -175,3 +176,25 @@ def test_issue20_unchecked_tables_say_so(arm) -> None:
     assert "not estimated" in format_extended(table)
     with raises(InputError, match="rtol must be in"):
         run_extended("top", ["PID"], plant=arm, engine="rk4", t_final=0.2, accuracy=5.0)
+
+
+# ---------------------------------------------------------------------------- issue 21, item 10
+def test_item10_extended_and_model_error_reports_fit_100_columns(arm) -> None:
+    table = run_extended("top", ("PID", "FF+PID"), plant=arm, engine="rk4", t_final=0.2)
+    text = format_extended(table)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    mae = table.runs["FF+PID"].metrics().mae
+    assert all(f"{v:.3e}" in text for v in mae)  # the numbers are all there
+    errors = [e for e in MODEL_ERRORS if e.name == "nominal"]
+    res = run_model_error(
+        "top",
+        plant_for=_perturbed([]),
+        controllers=("PID", "FF+PID"),
+        errors=errors,
+        nominal=arm,
+        t_final=0.2,
+    )
+    text = format_model_error(res)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    for j, v in enumerate(res.mae["nominal", "FF+PID"]):
+        assert f"{v:9.2e}" in text and f"joint {j + 1}" in text

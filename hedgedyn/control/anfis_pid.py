@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hedgedyn._io import write_json
+from hedgedyn._io import make_output_dir, write_json
 from hedgedyn.anfis.network import Anfis
 from hedgedyn.control.fuzzy_pid import (
     DKD_RANGE,
@@ -827,14 +827,15 @@ def save_networks(
 
     Every file goes through hedgedyn's output helper (:mod:`hedgedyn._io`): atomic, with the
     permissions of the umask, the user's path in every error; the folder is created if
-    needed. The manifest is written last, so a folder with a manifest is complete.
+    needed (not its missing parents). The manifest is written last, so a folder with a
+    manifest is complete.
 
     Returns
     -------
     list of pathlib.Path
         The files written.
     """
-    out = Path(directory)
+    out = make_output_dir(directory, what="networks folder")
     names = _network_files(report["source"], len(networks))
     written = []
     for row, files in zip(networks, names, strict=True):
@@ -896,5 +897,15 @@ def load_networks(
         or manifest.get("version") != _FORMAT_VERSION
     ):
         raise InputError(f"{mpath} is not a {_FORMAT} v{_FORMAT_VERSION} manifest")
+    rows = manifest.get("networks")
+    if (
+        not isinstance(rows, list)
+        or not rows
+        or not all(isinstance(r, list) and r and all(isinstance(f, str) for f in r) for r in rows)
+    ):
+        raise InputError(
+            f"{mpath}: 'networks' must list the network files of each joint (a list of lists "
+            f"of file names), got {rows!r}"
+        )
     nets = [[Anfis.load(folder / f) for f in row] for row in manifest["networks"]]
     return nets, manifest

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hedgedyn import _io
+from hedgedyn.control.anfis_pid import source_folder
 from hedgedyn.errors import InputError, InputTypeError, SimulationError
 from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, check_case, initial_state, reference
@@ -140,6 +141,7 @@ def run_table1(
     runs: dict[str, SimulationResult] = {}
     failed: dict[str, str] = {}
     sources: dict[str, str] = {}
+    folders: dict[str, str] = {}
     for name in controllers:
         ctrl = controller(
             name,
@@ -151,6 +153,10 @@ def run_table1(
         )
         if name == "ANFIS-PID":
             sources[name] = str(getattr(ctrl.schedule, "source", "unknown"))
+            if anfis_data_dir is not None:  # None: the networks shipped with hedgedyn
+                folders[name] = str(
+                    Path(anfis_data_dir) / source_folder(anfis_source or DEFAULT_SOURCE, case)
+                )
         options = {"progress": progress} if engine == "sampled" else {}
         run = functools.partial(simulate, arm, ctrl, ref, t_final=t_final, dt=DT, x0=x0)
         try:
@@ -183,6 +189,7 @@ def run_table1(
             "ec_max": tuned.ec_max.tolist(),
             "plant": repr(arm),
             "anfis_training_source": sources.get("ANFIS-PID"),
+            "anfis_networks": folders.get("ANFIS-PID"),
             "accuracy": accuracy,
         },
     )
@@ -381,27 +388,25 @@ def format_table(result: Table1Result) -> str:
         lines.append("The paper reports Table 1 for the 'top' case only: its column reads n/a.")
     source = result.parameters.get("anfis_training_source")
     if source:
-        lines.append(
-            f"ANFIS-PID networks trained on the {source!r} source (hedgedyn.paper.anfis)."
-        )
+        folder = result.parameters.get("anfis_networks")
+        where = "the ones shipped with hedgedyn" if folder is None else f"loaded from {folder!r}"
+        lines.append(f"ANFIS-PID networks: {where}, trained on the {source!r} source.")
     lines.append("")
     names = CONTROLLERS
-    head = f"{'joint':>5} | " + " | ".join(f"{'MAE ' + n:^21}" for n in names)
-    head += " || " + " | ".join(f"{'RMSE ' + n:^21}" for n in names)
-    lines += [head, "-" * len(head)]
     metrics = {n: r.metrics() for n, r in result.runs.items()}
     rtol = result.parameters.get("accuracy") or RTOL
-    for j in range(4):
-        cells = []
-        for key in ("mae", "rmse"):
+    # one block per metric (the paper's two halves), so that a row fits a terminal
+    for key in ("mae", "rmse"):
+        head = f"{'joint':>5} | " + " | ".join(f"{key.upper() + ' ' + n:^21}" for n in names)
+        lines += [head, "-" * len(head)]
+        for j in range(4):
             row = []
             for n in names:
                 ours = _cell(result.runs[n], key, j, rtol) if n in metrics else "failed  "
                 theirs = _fmt(TABLE1[n][key][j]) if result.case == "top" else "   n/a  "
                 row.append(f"{ours:>9} / {theirs}")
-            cells.append(" | ".join(row))
-        lines.append(f"{j + 1:>5} | " + " || ".join(cells))
-    lines.append("")
+            lines.append(f"{j + 1:>5} | " + " | ".join(row))
+        lines.append("")
     ratios = _ratios(result)
     lines.append("ANFIS-PID as a percentage of PID and FPID (ours / paper's text):")
     for key, quoted in TABLE1_RATIOS_TEXT.items():
@@ -421,4 +426,4 @@ def format_table(result: Table1Result) -> str:
             for j in range(4)
         )
     )
-    return "\n".join(lines)
+    return "\n".join(_io.fit_lines(lines))

@@ -1,4 +1,4 @@
-r"""Which assumption decides Table 1: a global sensitivity study of its outcome (issue 12).
+r"""Which assumption decides Table 1: a global sensitivity study of its outcome.
 
 The seed paper gives no hydraulic value, so every number of our Table 1 rests on assumed
 parameters (each with its source and plausible range in ``hedgedyn/data/default_params.toml``).
@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn import paper
-from hedgedyn._io import atomic_write, write_json, write_text
+from hedgedyn._io import atomic_write, fit_lines, make_output_dir, write_json, write_text
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import HedgedynWarning, InputError, MissingDependencyError
 from hedgedyn.hydraulic import ActuatorSet
@@ -796,7 +796,7 @@ def format_report(result: SensitivityResult) -> str:
         )
     if result.s1 is not None and result.st is not None:
         lines += ["", *_sobol_lines(result)]
-    return "\n".join(lines)
+    return "\n".join(fit_lines(lines))
 
 
 #: Below this base sample the report warns that the bootstrap intervals are not reliable.
@@ -884,7 +884,7 @@ def write_report(result: SensitivityResult, out_dir: str | Path) -> list[Path]:
     """Write ``sensitivity.txt``, ``morris.csv`` (and ``sobol.csv``, with the intervals'
     half-widths and which indices are resolved), ``sensitivity.json`` (:func:`summary`) and
     the tornado figure (PNG and SVG) into ``out_dir``; every file atomically."""
-    d = Path(out_dir)
+    d = make_output_dir(out_dir, what="report folder")
     paths = [write_text(d / "sensitivity.txt", format_report(result) + "\n")]
     rows = ["factor,output,mu_star,sigma,output_std"]
     for i, f in enumerate(result.factors):

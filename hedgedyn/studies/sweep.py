@@ -38,7 +38,8 @@ Output
 
 Each worker process caches the nominal arm, the tuned base gains per case and the controllers
 (:func:`run_one`); a perturbed arm is built per run (its loops compiled per plant until the
-plant's parameters are inputs of the compiled loops, issue 20 item 1).
+plant's parameters are inputs of the compiled loops:
+:attr:`hedgedyn.plant.HydraulicArm.parametric`).
 """
 
 from __future__ import annotations
@@ -55,7 +56,13 @@ import numpy as np
 
 from hedgedyn import paper
 from hedgedyn._checks import positive_int
-from hedgedyn._io import atomic_write, check_output_dir, check_output_path, write_text
+from hedgedyn._io import (
+    atomic_write,
+    check_output_dir,
+    check_output_path,
+    make_output_dir,
+    write_text,
+)
 from hedgedyn.errors import (
     DataNotFoundError,
     InputError,
@@ -63,20 +70,29 @@ from hedgedyn.errors import (
     SweepError,
 )
 from hedgedyn.paper.data import CONTROLLERS
+from hedgedyn.params import HydraulicParams, load_params
 from hedgedyn.plant import HydraulicArm
 from hedgedyn.simulation import ENGINES, simulate
 from hedgedyn.simulation.grid import sample_count
 from hedgedyn.studies.batch import BACKENDS, BatchError, RowError, iter_batches
-from hedgedyn.studies.perturbations import FAMILIES, Scenario, build_run, sample_family
+from hedgedyn.studies.perturbations import (
+    FAMILIES,
+    Scenario,
+    build_run,
+    perturbed_arm,
+    sample_family,
+)
 
 __all__ = [
     "BACKENDS",
     "COLUMNS",
     "DEFAULT_SWEEP_ENGINE",
+    "PlantSpec",
     "RunSpec",
     "SweepError",
     "SweepInterrupted",
     "available_controllers",
+    "check_plan",
     "journal_dir",
     "plan_sweep",
     "read_journal",
@@ -89,7 +105,7 @@ __all__ = [
 #: Version of the run-id recipe and the row layout; bump when either changes.
 #: Engine of sweep runs unless told otherwise (it has the sensor models the families use).
 DEFAULT_SWEEP_ENGINE: Final[str] = "rk4"
-_FORMAT: Final[int] = 2  # 2: the engine is an input (issue 11)
+_FORMAT: Final[int] = 2  # 2: the engine is an input
 _N_JOINTS: Final[int] = 4
 _METRICS: Final[tuple[str, ...]] = ("mae", "rmse", "max_error", "overshoot", "tracking_time")
 
@@ -113,12 +129,122 @@ COLUMNS: Final[tuple[tuple[str, str], ...]] = (
     ("dt", "float64"),
     ("engine", "string"),
     *_scenario_columns(),
+    ("params", "string"),
+    ("cylinder_model", "string"),
+    ("valve_model", "string"),
     ("success", "bool"),
     ("error", "string"),
     ("t_end", "float64"),
     ("idas_steps", "int64"),
     *((f"{m}_{j + 1}", "float64") for m in _METRICS for j in range(_N_JOINTS)),
 )
+
+
+#: The plant columns of a table written before they existed: the shipped plant.
+_DEFAULT_PLANT_COLUMNS: Final[dict[str, str]] = {
+    "params": "",
+    "cylinder_model": "load-pressure",
+    "valve_model": "linear",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class PlantSpec:
+    """The nominal plant of a sweep: a parameter file and the actuator models.
+
+    Build it with :meth:`from_file`, which reads and validates the file at once (a sweep's
+    workers then read the same bytes: the file's SHA-256 is part of the spec and checked).
+    The default is the shipped plant (:meth:`hedgedyn.plant.HydraulicArm.default`).
+    """
+
+    params: str = ""
+    """Path of the TOML parameter file (:func:`hedgedyn.params.load_params`); ``""``: the
+    shipped defaults."""
+    params_sha256: str = ""
+    """SHA-256 of the file's bytes (``""`` for the shipped defaults)."""
+    cylinder_model: str = "load-pressure"
+    """``"load-pressure"`` or ``"two-chamber"``."""
+    valve_model: str = "linear"
+    """``"linear"`` or ``"orifice"`` (the two-chamber model needs ``"orifice"``)."""
+    outside_range: str = "error"
+    """A value of the file outside its declared range: ``"error"`` (refused) or ``"warn"``
+    (accepted with a warning), as in :func:`~hedgedyn.params.load_params`."""
+
+    @classmethod
+    def from_file(
+        cls,
+        params: str | Path | None = None,
+        *,
+        cylinder_model: str = "load-pressure",
+        valve_model: str | None = None,
+        outside_range: str = "error",
+    ) -> PlantSpec:
+        """The spec of the plant of ``params`` (a TOML file; the shipped set if None).
+
+        Raises
+        ------
+        hedgedyn.errors.DataNotFoundError
+            If the file does not exist.
+        hedgedyn.errors.InputError
+            If it is not a valid parameter file (the same checks as
+            :func:`~hedgedyn.params.load_params`, ranges included) or the models are unknown
+            or do not go together.
+        """
+        if cylinder_model not in ("load-pressure", "two-chamber"):
+            raise InputError(
+                f"cylinder_model must be 'load-pressure' or 'two-chamber', got {cylinder_model!r}"
+            )
+        if valve_model is None:
+            valve_model = "orifice" if cylinder_model == "two-chamber" else "linear"
+        if valve_model not in ("linear", "orifice"):
+            raise InputError(f"valve_model must be 'linear' or 'orifice', got {valve_model!r}")
+        if cylinder_model == "two-chamber" and valve_model != "orifice":
+            raise InputError(
+                "cylinder_model 'two-chamber' needs valve_model 'orifice' (the four metering "
+                f"edges), got {valve_model!r}"
+            )
+        path, digest = "", ""
+        if params is not None:
+            # every check of the file, now (one line naming it)
+            load_params(params, outside_range=outside_range)  # type: ignore[arg-type]
+            path = str(params)
+            digest = hashlib.sha256(Path(params).read_bytes()).hexdigest()
+        return cls(path, digest, cylinder_model, valve_model, outside_range)
+
+    def columns(self) -> dict[str, str]:
+        """The plant's columns of the sweep table."""
+        label = f"{self.params} (sha256 {self.params_sha256[:16]})" if self.params else ""
+        return {
+            "params": label,
+            "cylinder_model": self.cylinder_model,
+            "valve_model": self.valve_model,
+        }
+
+    def hydraulic_params(self) -> HydraulicParams:
+        """The parameter set; the file is read again and must hold the same bytes.
+
+        Raises
+        ------
+        hedgedyn.errors.InputError
+            If the file changed since the spec was made.
+        """
+        if not self.params:
+            return load_params()
+        raw = Path(self.params).read_bytes()
+        if hashlib.sha256(raw).hexdigest() != self.params_sha256:
+            raise InputError(
+                f"parameter file {self.params!r} changed since the sweep was planned (its "
+                "SHA-256 differs); plan the sweep again"
+            )
+        return load_params(self.params, outside_range=self.outside_range)  # type: ignore[arg-type]
+
+    def nominal_arm(self) -> HydraulicArm:
+        """The nominal arm of this plant (:meth:`hedgedyn.plant.HydraulicArm.default`)."""
+        return HydraulicArm.default(
+            params=None if not self.params else self.hydraulic_params(),
+            cylinder_model=self.cylinder_model,  # type: ignore[arg-type]
+            valve_model=self.valve_model,  # type: ignore[arg-type]
+        )
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -173,6 +299,8 @@ class RunSpec:
     engine: str = DEFAULT_SWEEP_ENGINE
     """Engine of :func:`hedgedyn.simulate` (``"rk4"``: the compiled loop, which has the sensor
     models the families need)."""
+    plant: PlantSpec = PlantSpec()
+    """The nominal plant (the shipped one by default): its parameter file and models."""
 
     def inputs(self) -> dict[str, Any]:
         """The run's inputs as a flat dict (the table's input columns)."""
@@ -184,24 +312,33 @@ class RunSpec:
             "dt": float(self.dt),
             "engine": str(self.engine),
             **self.scenario.to_dict(),
+            **self.plant.columns(),
         }
 
     @property
     def run_id(self) -> str:
-        """Deterministic id: SHA-256 of the canonical JSON of the inputs, 20 hex digits."""
-        text = json.dumps({"format": _FORMAT, **self.inputs()}, sort_keys=True)
+        """Deterministic id: SHA-256 of the canonical JSON of the inputs, 20 hex digits (the
+        plant's columns count only for another plant than the shipped one, so the ids of
+        the shipped plant's runs are those of earlier versions)."""
+        inputs = self.inputs()
+        if self.plant == PlantSpec():
+            for key in _DEFAULT_PLANT_COLUMNS:
+                del inputs[key]
+        else:  # the file's content, not its path, identifies the plant
+            inputs["params"] = self.plant.params_sha256
+        text = json.dumps({"format": _FORMAT, **inputs}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 def available_controllers(
-    names: Iterable[str], cases: Iterable[str] = ("top",)
+    names: Iterable[str], cases: Iterable[str] = ("top",), plant: PlantSpec | None = None
 ) -> tuple[list[str], dict[str, str]]:
     """Split controller names into those that can be built and those pending, with reasons.
 
     Each controller is built once per case on the nominal arm (as :func:`run_one` does); one
     whose construction raises :class:`NotImplementedError`, :class:`ImportError` or
-    :class:`FileNotFoundError` (e.g. ``"ANFIS-PID"`` before its networks are trained,
-    issue 5) is pending, so that a sweep does not fill its table with runs that cannot start.
+    :class:`FileNotFoundError` (e.g. ``"ANFIS-PID"`` before its networks are trained)
+    is pending, so that a sweep does not fill its table with runs that cannot start.
     The built controllers stay in this process's cache.
 
     Raises
@@ -216,7 +353,7 @@ def available_controllers(
             raise InputError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
         try:
             for case in cases:
-                _controller(name, case)
+                _controller(name, case, plant or PlantSpec())
         except (NotImplementedError, ImportError, FileNotFoundError) as exc:
             pending[name] = f"{type(exc).__name__}: {exc}"
             continue
@@ -234,6 +371,7 @@ def plan_sweep(
     t_final: float = 10.0,
     dt: float = 1e-3,
     engine: str = "rk4",
+    plant: PlantSpec | None = None,
 ) -> list[RunSpec]:
     """The runs of a sweep, in a fixed order (family, sample, controller).
 
@@ -254,11 +392,50 @@ def plan_sweep(
     engine : {"rk4", "sampled", "continuous"}
         Engine of every run (:data:`hedgedyn.simulation.ENGINES`); ``"continuous"`` has no
         sensor models, so the families with sensor noise fail on it.
+    plant : PlantSpec, optional
+        The nominal plant (:meth:`PlantSpec.from_file`); the shipped one by default.
 
     Raises
     ------
     hedgedyn.errors.InputError
         On an unknown family, controller or engine, duplicate names, or no controller.
+    """
+    plant = PlantSpec() if plant is None else plant
+    if not isinstance(plant, PlantSpec):
+        raise InputTypeError(f"plant must be a PlantSpec, got {type(plant).__name__}")
+    ctrls, fams = check_plan(
+        controllers, families, samples, seed=seed, t_final=t_final, dt=dt, engine=engine
+    )
+    t_final = float(t_final)
+    specs = []
+    for fam in fams:
+        for i, sc in enumerate(sample_family(fam, samples, seed=seed, t_final=t_final, case=case)):
+            specs.extend(
+                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine, plant=plant)
+                for c in ctrls
+            )
+    return specs
+
+
+def check_plan(
+    controllers: Sequence[str],
+    families: Sequence[str] | None = None,
+    samples: int = 8,
+    *,
+    seed: int = 0,
+    t_final: float = 10.0,
+    dt: float = 1e-3,
+    engine: str = "rk4",
+) -> tuple[list[str], list[str]]:
+    """Check the options of :func:`plan_sweep` without drawing any scenario (milliseconds);
+    return the controllers and families as lists.
+
+    Raises
+    ------
+    hedgedyn.errors.InputError
+        On an unknown family, controller or engine, duplicate names, no controller, a run
+        length that is not a whole number of samples, a ``samples`` that is not a positive
+        integer or a ``seed`` that is not a non-negative integer.
     """
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
@@ -275,37 +452,38 @@ def plan_sweep(
         if len(set(items)) != len(items):
             raise InputError(f"duplicate {name} names in {items}")
     sample_count(t_final, dt)  # the same run-length checks as every engine
-    t_final = float(t_final)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise InputError(
             f"samples must be a positive integer (scenarios per family), got {samples!r}"
         )
-    specs = []
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     for fam in fams:
-        for i, sc in enumerate(sample_family(fam, samples, seed=seed, t_final=t_final, case=case)):
-            specs.extend(
-                RunSpec(c, fam, i, sc, t_final=t_final, dt=float(dt), engine=engine) for c in ctrls
+        if fam not in FAMILIES:
+            raise InputError(
+                f"unknown perturbation family {fam!r}; expected one of {list(FAMILIES)}"
             )
-    return specs
+    return ctrls, fams
 
 
 # ---------------------------------------------------------------------------- one run
 _CACHE: dict[Any, Any] = {}
 
 
-def _nominal_arm() -> Any:
-    if "arm" not in _CACHE:
-        _CACHE["arm"] = HydraulicArm.default()
-    return _CACHE["arm"]
-
-
-def _controller(name: str, case: str) -> Any:
-    key = ("ctrl", name, case)
+def _nominal_arm(plant: PlantSpec) -> Any:
+    key = ("arm", plant)
     if key not in _CACHE:
-        tkey = ("tuned", case)
+        _CACHE[key] = HydraulicArm.default() if plant == PlantSpec() else plant.nominal_arm()
+    return _CACHE[key]
+
+
+def _controller(name: str, case: str, plant: PlantSpec) -> Any:
+    key = ("ctrl", name, case, plant)
+    if key not in _CACHE:
+        tkey = ("tuned", case, plant)
         if tkey not in _CACHE:
-            _CACHE[tkey] = paper.base_gains(case, _nominal_arm())
-        _CACHE[key] = paper.controller(name, _nominal_arm(), case=case, tuned=_CACHE[tkey])
+            _CACHE[tkey] = paper.base_gains(case, _nominal_arm(plant))
+        _CACHE[key] = paper.controller(name, _nominal_arm(plant), case=case, tuned=_CACHE[tkey])
     return _CACHE[key]
 
 
@@ -324,10 +502,18 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": spec.run_id, **spec.inputs()}
     try:
         sc = spec.scenario
-        nominal = _nominal_arm()
-        plant = nominal if sc.nominal_plant else None
+        nominal = _nominal_arm(spec.plant)
+        if sc.nominal_plant:
+            plant = nominal
+        else:
+            plant = perturbed_arm(
+                sc,
+                params=spec.plant.hydraulic_params(),
+                cylinder_model=spec.plant.cylinder_model,
+                valve_model=spec.plant.valve_model,
+            )
         inputs = build_run(sc, t_final=spec.t_final, dt=spec.dt, plant=plant, nominal=nominal)
-        ctrl = _controller(spec.controller, sc.case)
+        ctrl = _controller(spec.controller, sc.case, spec.plant)
         res = simulate(
             inputs.plant,
             ctrl,
@@ -409,31 +595,66 @@ def read_table(path: str | Path) -> Any:
 
     Raises
     ------
-    FileNotFoundError
+    hedgedyn.errors.DataNotFoundError
         If the file does not exist.
-    ValueError
-        On an unknown extension or a file without the sweep's columns.
+    hedgedyn.errors.InputError
+        On an unknown extension, a file that cannot be read as Parquet or CSV (corrupt,
+        truncated, another format) or one without the sweep's columns; the message names
+        the file.
     """
+    import pyarrow as pa
+
     src = Path(path)
     kind = _format(src)
+    if src.is_dir():
+        raise InputError(f"results file {str(src)!r} is a directory, not a sweep table")
     if not src.is_file():
         raise DataNotFoundError(f"results file {str(src)!r} does not exist")
-    if kind == "parquet":
-        import pyarrow.parquet as pq
+    try:
+        if kind == "parquet":
+            import pyarrow.parquet as pq
 
-        table = pq.read_table(src)
-    else:
-        import pyarrow.csv as pcsv
+            table = pq.read_table(src)
+        else:
+            import pyarrow.csv as pcsv
 
-        schema = _schema()
-        opts = pcsv.ConvertOptions(
-            column_types=schema, strings_can_be_null=False, quoted_strings_can_be_null=False
-        )
-        table = pcsv.read_csv(src, convert_options=opts)
+            schema = _schema()
+            opts = pcsv.ConvertOptions(
+                column_types=schema, strings_can_be_null=False, quoted_strings_can_be_null=False
+            )
+            table = pcsv.read_csv(src, convert_options=opts)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        what = "CSV" if kind == "csv" else "Parquet"
+        raise InputError(
+            f"results file {str(src)!r} cannot be read as {what} (corrupt, truncated or "
+            f"another format?): {_reason(exc)}"
+        ) from None
+    for name, value in _DEFAULT_PLANT_COLUMNS.items():  # a table from before these columns
+        if name not in table.column_names:
+            import pyarrow as pa
+
+            table = table.append_column(name, pa.array([value] * table.num_rows, pa.string()))
     missing = [n for n, _ in COLUMNS if n not in table.column_names]
     if missing:
-        raise InputError(f"{str(src)!r} is not a sweep table: missing columns {missing}")
-    return table.select([n for n, _ in COLUMNS]).cast(_schema())
+        shown = ", ".join(missing[:4]) + (", ..." if len(missing) > 4 else "")
+        raise InputError(
+            f"results file {str(src)!r} is not a sweep table: it lacks {len(missing)} of the "
+            f"{len(COLUMNS)} sweep columns ({shown})"
+        )
+    try:
+        return table.select([n for n, _ in COLUMNS]).cast(_schema())
+    except (pa.ArrowException, ValueError) as exc:
+        raise InputError(
+            f"results file {str(src)!r} has a sweep column of the wrong type: {_reason(exc)}"
+        ) from None
+
+
+def _reason(exc: BaseException) -> str:
+    """The first line of a reader's message, printable and short (a CSV parser quotes the
+    file's bytes, which may be binary)."""
+    text = (str(exc).splitlines() or [type(exc).__name__])[0]
+    text = "".join(c if c.isprintable() and ord(c) < 0x7F else "?" for c in text)
+    return text if len(text) <= 160 else text[:157] + "..."
 
 
 def journal_dir(out: str | Path) -> Path:
@@ -633,6 +854,7 @@ def run_sweep(
         if row.get("run_id") != spec.run_id:
             row = _failed_row(spec, ValueError(f"runner returned a row for {row.get('run_id')}"))
         if jdir is not None:
+            make_output_dir(jdir, what="journal folder")
             _write_part(jdir, row)
         rows[spec.run_id] = row
         bar.update(1)
