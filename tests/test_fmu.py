@@ -251,11 +251,14 @@ def test_a_voltage_step_reproduces_simulate_open_loop(runs) -> None:
 
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize(
-    ("name", "factor"), [("joint3.valve.rated_flow", 0.7), ("link3.mass", 1.3)]
+    ("name", "factor"), [("joint3.valve.rated_flow", "low end"), ("link3.mass", 1.3)]
 )
 def test_a_changed_parameter_gives_the_same_change(plant, fmu, runs, name, factor) -> None:
     q_fmpy, q_hd, x0, u0 = runs
-    value = plant.parameter_values()[name] * factor
+    if factor == "low end":  # a hydraulic parameter at the low end of its declared range
+        value = plant.params.ranges[name][0]
+    else:
+        value = plant.parameter_values()[name] * factor
     changed = plant.with_parameters({name: value})
     # both start from the nominal equilibrium: the FMU's state start values
     q_fmpy2 = _fmpy_run(fmu, u0, start_values={name: value})
@@ -365,7 +368,7 @@ def test_variables_follow_the_value_references(arm) -> None:
 
 # ---------------------------------------------------------------------------- the command
 def test_the_cli_writes_the_fmu_of_the_api(tmp_path, arm, capsys) -> None:
-    out = tmp_path / "cli" / "arm.fmu"
+    out = tmp_path / "arm.fmu"  # a file in an existing folder
     assert main(["export-fmu", "--out", str(out)]) == 0
     line = capsys.readouterr().out.strip()
     assert line.startswith(f"wrote {out}: FMI 2.0 model exchange, 12 states, 134 parameters")

@@ -121,9 +121,11 @@ def test_item5_check_output_dir_refuses_files_and_unwritable_places(tmp_path) ->
 
 
 def test_make_output_dir_creates_the_folder_or_names_the_users_path(tmp_path) -> None:
-    deep = tmp_path / "anim" / "top"
-    assert _io.make_output_dir(deep, what="animations folder") == deep and deep.is_dir()
-    assert _io.make_output_dir(deep) == deep  # an existing folder is fine
+    folder = tmp_path / "anim"
+    assert _io.make_output_dir(folder, what="animations folder") == folder and folder.is_dir()
+    assert _io.make_output_dir(folder) == folder  # an existing folder is fine
+    with raises(InputError, match="animations folder"):  # not its missing parents
+        _io.make_output_dir(tmp_path / "missing" / "top", what="animations folder")
     f = tmp_path / "a_file"
     f.write_text("x")
     with raises(InputError, match=f"animations folder {str(f / 'sub')!r}.*not a directory"):

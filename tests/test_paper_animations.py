@@ -44,7 +44,7 @@ def test_paths_are_named_by_case_and_controller(tmp_path) -> None:
 
 @pytest.mark.timeout(120)
 def test_save_animations_writes_one_gif_per_controller(runs, tmp_path) -> None:
-    out = tmp_path / "new" / "anim"
+    out = tmp_path / "anim"  # the one folder is created
     written = animations.save_animations(runs, out, case="top", fps=10.0)
     assert written == [out / "animation_top_PID.gif", out / "animation_top_ANFIS-PID.gif"]
     n = anim.frame_times(0.0, 0.2, fps=10.0).size
