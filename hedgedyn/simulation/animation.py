@@ -641,7 +641,7 @@ _HTML = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>hedgedyn: __TITLE__</title>
 <style>
-body{font:13px sans-serif;margin:12px;color:#222}
+body{font:13px sans-serif;margin:12px;color:rgb(34,34,34)}
 canvas{border:1px solid #ccc;cursor:grab;display:block}
 #bar{margin:6px 0;display:flex;gap:8px;align-items:center;width:720px}
 #slider{flex:1}
