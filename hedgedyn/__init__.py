@@ -20,14 +20,33 @@ The names a user needs first::
 All quantities are SI (m, rad, s, kg, N, Pa, m^3/s, V).
 """
 
-from hedgedyn import paper
-from hedgedyn._resources import urdf_path
-from hedgedyn._version import __version__
-from hedgedyn.anfis import Anfis
-from hedgedyn.errors import HedgedynError, InputError, SimulationError
-from hedgedyn.fuzzy import read_fis, write_fis
-from hedgedyn.plant import HydraulicArm
-from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
+import os as _os
+import sys as _sys
+
+
+def _started_as_command() -> bool:
+    """Whether this process is the ``hedgedyn`` command (or ``python -m hedgedyn``)."""
+    argv = list(getattr(_sys, "orig_argv", ()))
+    by_module = "-m" in argv[:-1] and argv[argv.index("-m") + 1] == "hedgedyn"
+    return by_module or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "hedgedyn"
+
+
+try:
+    from hedgedyn import paper
+    from hedgedyn._resources import urdf_path
+    from hedgedyn._version import __version__
+    from hedgedyn.anfis import Anfis
+    from hedgedyn.errors import HedgedynError, InputError, SimulationError
+    from hedgedyn.fuzzy import read_fis, write_fis
+    from hedgedyn.plant import HydraulicArm
+    from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
+except KeyboardInterrupt:
+    # Ctrl-C while the command starts (importing takes about a second): one line and 130,
+    # as anywhere later in the command; a script importing hedgedyn gets the interrupt
+    if not _started_as_command():
+        raise
+    print("hedgedyn: interrupted while starting; nothing was written", file=_sys.stderr)
+    raise SystemExit(130) from None
 
 __all__ = [
     "Anfis",

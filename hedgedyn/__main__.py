@@ -1,8 +1,6 @@
 """``python -m hedgedyn``: the same as the ``hedgedyn`` command."""
 
-import sys
-
-from hedgedyn.cli import main
+from hedgedyn.cli import run
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -24,6 +24,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from hedgedyn._native import check_interrupt, interruptible
 from hedgedyn.errors import CompilerError, HedgedynWarning, InputError, SolverError
 
 __all__ = [
@@ -204,6 +205,9 @@ def compile_function(
     ------
     hedgedyn.errors.CompilerError
         If there is no C compiler or it fails (with its message).
+    KeyboardInterrupt
+        On Ctrl-C (or the CLI's SIGTERM) while the compiler runs, as itself: the compiler is
+        stopped and nothing is left in the cache.
     """
     name = fn.name()
     cc = _compiler()
@@ -216,19 +220,31 @@ def compile_function(
         if with_jacobian:
             gen.add(fn.jacobian())
         source = gen.dump()
-        with scratch_dir() as tmp:
+        with interruptible(), scratch_dir() as tmp:
             src = Path(tmp) / f"{name}_{digest}.c"
-            src.write_text(source)
             fd, partial = tempfile.mkstemp(suffix=".so", dir=lib.parent)
             os.close(fd)
-            proc = subprocess.run(
-                [cc, *flags, "-o", partial, str(src)], capture_output=True, text=True, check=False
-            )
-            src.unlink()
-            if proc.returncode != 0:
-                os.unlink(partial)
-                raise CompilerError(f"compiling {name} failed: {proc.stderr.strip()[-2000:]}")
-            os.replace(partial, lib)  # atomic: concurrent processes never load half a file
+            try:
+                src.write_text(source)
+                # Ctrl-C reaches the compiler too (the terminal signals the process group):
+                # subprocess.run then kills it and re-raises the KeyboardInterrupt here
+                proc = subprocess.run(
+                    [cc, *flags, "-o", partial, str(src)],
+                    capture_output=True,
+                    text=True,
+                    check=False,
+                )
+                if proc.returncode != 0:
+                    check_interrupt()  # the compiler died of the user's signal
+                    why = proc.stderr.strip()[-2000:]
+                    if proc.returncode < 0:
+                        why = f"{cc} was killed by signal {-proc.returncode}. {why}".strip()
+                    raise CompilerError(f"compiling {name} failed: {why}")
+                os.replace(partial, lib)  # atomic: concurrent processes never load half a file
+            finally:
+                for path in (partial, src):
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(path)
     loaded = ca.external(name, str(lib))
     _LOADED[digest] = loaded
     return loaded

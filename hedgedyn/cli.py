@@ -10,18 +10,20 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from threadpoolctl import threadpool_limits
 
 from hedgedyn._io import check_output_dir, check_output_path, json_text
 from hedgedyn._io import write_json as write_json_file
+from hedgedyn._native import interruptible
 from hedgedyn._version import __version__
 from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
 from hedgedyn.errors import HedgedynError, InputError
@@ -667,15 +669,26 @@ _KEPT = {
 }
 
 
+def _terminated(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is SIGTERM's interrupt, or one raised in its place (a sweep's)."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, _Terminated):
+            return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
+
+
 def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
-    what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+    terminated = _terminated(exc)
+    what = "terminated" if terminated else "interrupted"
     if isinstance(exc, SweepInterrupted):
         line = exc.message.replace("sweep interrupted", what, 1)
         line = line.replace("run the same sweep again", "run the same command again")
     else:
         line = f"{what}; {_KEPT.get(command) or 'nothing was kept'}"
     print(f"hedgedyn {command}: {line}", file=sys.stderr)
-    return 128 + (signal.SIGTERM if isinstance(exc, _Terminated) else signal.SIGINT)
+    return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -691,7 +704,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # One BLAS thread: on the 2-core machines this runs on, threaded BLAS on the small
         # least-squares problems of ANFIS training and tuning was measured ~40x slower, and
         # bit-for-bit reproducibility of training depends on the thread count.
-        with _sigterm_as_interrupt(), threadpool_limits(limits=1):
+        # interruptible(): a Ctrl-C that native code (CasADi, IDAS) turned into an error or a
+        # failed run, anywhere in the command, is the interrupt -- never a result
+        with _sigterm_as_interrupt(), interruptible(), threadpool_limits(limits=1):
             return int(args.func(args))
     except HedgedynError as exc:
         print(f"hedgedyn: error: {exc}", file=sys.stderr)
@@ -700,5 +715,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _interrupted(args.command, exc)
 
 
+def run() -> NoReturn:
+    """The ``hedgedyn`` command: :func:`main` with ``sys.argv``, then exit with its status.
+
+    A Ctrl-C before :func:`main` reports (while the parser is built, or a second one while the
+    first is reported) exits with 130 after one line. Once the command has finished, SIGINT
+    and SIGTERM are ignored: the interpreter's shutdown restores the default handlers, and a
+    signal then would kill the process with 130 after its outputs were written and reported.
+    An interrupted command exits at once after its report, without the interpreter's
+    teardown.
+    """
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        print("hedgedyn: interrupted", file=sys.stderr)
+        code = 128 + signal.SIGINT
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
+        # stop now: the interpreter's teardown (garbage-collecting CasADi's Functions and the
+        # compiled loops' caches) took 0.6-1.7 s after a sensitivity study's report; every
+        # output is written atomically and closed, the workers are stopped already
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

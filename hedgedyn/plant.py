@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -52,7 +53,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hedgedyn._jit import c_compiler, map_rows, scratch_dir
+from hedgedyn._jit import c_compiler, compile_function, map_rows, scratch_dir
+from hedgedyn._native import captured_stderr, check_interrupt, idas_diagnostic
 from hedgedyn.dynamics import (
     ParametricDynamics,
     RigidBodyModel,
@@ -182,6 +184,50 @@ class IdasOptions:
                 }
             )
         return opts
+
+
+#: Flags of the compiled DAE of :func:`idas_integrator`: those CasADi's ``shell`` JIT compiler
+#: used (``-O2``; no fast-math, so the residual's arithmetic is IEEE's).
+IDAS_JIT_FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+
+_SHELL_OPTIONS = ("jit", "compiler", "jit_name", "jit_cleanup", "jit_options")
+
+
+def idas_integrator(
+    name: str, dae: dict[str, Any], tout: float | list[float], opts: dict[str, Any]
+) -> ca.Function:
+    """``casadi.integrator(name, "idas", dae, 0, tout, opts)``, its DAE compiled if asked.
+
+    When ``opts`` asks for CasADi's ``shell`` JIT (:meth:`IdasOptions.casadi_options`), the
+    DAE residual and its Jacobian are generated to C and compiled by
+    :func:`hedgedyn._jit.compile_function` instead (the same ``-O2`` flags,
+    :data:`IDAS_JIT_FLAGS`), and IDAS calls that library. Unlike the ``shell`` compiler, which
+    runs the C compiler through ``system(3)`` -- the calling process ignores SIGINT meanwhile,
+    so a Ctrl-C kills the compiler and CasADi reports a compilation failure -- this is
+    interruptible (a :class:`KeyboardInterrupt`), and the library is cached on disk: a second
+    process does not compile it again. A DAE that is not SX (e.g. one calling Python) is
+    integrated uncompiled.
+    """
+    opts = dict(opts)
+    jit = bool(opts.get("jit", False))
+    for key in _SHELL_OPTIONS:
+        opts.pop(key, None)
+    S = type(dae["x"])
+    if jit and S is ca.SX and c_compiler() is not None:
+        t = dae.get("t", S.sym("t"))
+        empty = S(0, 1)
+        oracle = ca.Function(
+            f"{name}_dae",
+            [t, dae["x"], dae.get("z", empty), dae.get("p", empty), dae.get("u", empty)],
+            [dae["ode"], dae.get("alg", empty), empty, empty],
+            ["t", "x", "z", "p", "u"],
+            ["ode", "alg", "quad", "zero"],
+        )
+        fn: Any = compile_function(oracle, flags=IDAS_JIT_FLAGS, with_jacobian=True)
+    else:
+        fn = dae
+    with scratch_dir():
+        return ca.integrator(name, "idas", fn, 0.0, tout, opts)
 
 
 def check_tolerance_length(abstolv: Any, n: int, what: str) -> None:
@@ -392,9 +438,19 @@ class IdasSampler:
         z0 = self._z if self._z is not None else np.zeros(n)
         p = np.concatenate([u, tau_d, self._theta])
         try:
-            out = self._F(x0=x, z0=z0, p=p)
+            with captured_stderr() as err:
+                out = self._F(x0=x, z0=z0, p=p)
         except RuntimeError as exc:
-            raise SimulationError(_idas_message(exc), t) from exc
+            check_interrupt()  # a Ctrl-C inside IDAS's residual: not a failure of the run
+            reached, said = idas_diagnostic(err.text)
+            message = _idas_message(exc)
+            if said:
+                message = f"IDAS: {said} ({message})"
+            # where IDAS stopped inside the sample (its diagnostics name it), else its start
+            t_fail = t + reached if reached is not None and 0 <= reached <= self.dt else t
+            raise SimulationError(message, t_fail) from exc
+        if err.text:
+            sys.stderr.write(err.text)  # a successful call's diagnostics are not ours to drop
         xf = np.asarray(out["xf"], dtype=float).ravel()
         if not np.all(np.isfinite(xf)):
             raise SimulationError("IDAS returned a non-finite state", t)
@@ -418,7 +474,9 @@ def _idas_message(exc: BaseException) -> str:
     text = str(exc).strip()
     for line in reversed(text.splitlines()):
         if "IDA" in line or "idas" in line.lower():
-            return line.strip()
+            # CasADi's source location (".../idas_interface.cpp:620: ") is not the user's
+            line = line.strip().rsplit(".cpp:", 1)[-1]
+            return line.split(": ", 1)[-1].strip() if line[:1].isdigit() else line
     return text.splitlines()[-1] if text else type(exc).__name__
 
 
@@ -607,8 +665,7 @@ class PlantStructure:
                 "ode": self.dae["ode"],
                 "alg": self.dae["alg"],
             }
-            with scratch_dir():
-                self._integrators[key] = ca.integrator("arm", "idas", dae, 0.0, float(dt), opts)
+            self._integrators[key] = idas_integrator("arm", dae, float(dt), opts)
         return self._integrators[key]
 
     def describe(self) -> str:
@@ -1009,10 +1066,7 @@ class HydraulicArm:
         key = (float(dt), options)
         if key not in self._integrators:
             opts = self.integrator_options(options)
-            with scratch_dir():
-                self._integrators[key] = ca.integrator(
-                    "arm", "idas", self._bound_dae()[0], 0.0, float(dt), opts
-                )
+            self._integrators[key] = idas_integrator("arm", self._bound_dae()[0], float(dt), opts)
         return self._integrators[key]
 
     def integrator_options(self, options: IdasOptions | None = None) -> dict[str, Any]:

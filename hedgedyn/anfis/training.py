@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hedgedyn._native import interrupts_as_themselves
 from hedgedyn.anfis.arrays import as_finite_matrix, as_finite_vector
 from hedgedyn.anfis.lse import ParametrisedNetwork, solve_consequents
 from hedgedyn.anfis.varpro import fit_projection
@@ -238,6 +239,7 @@ def _check_options(
         raise InputError(f"error_goal must be a finite number >= 0, got {error_goal!r}")
 
 
+@interrupts_as_themselves
 def train(
     net: ParametrisedNetwork,
     X: ArrayLike,

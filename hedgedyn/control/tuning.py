@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hedgedyn._native import interrupts_as_themselves
 from hedgedyn.control import PIDGains
 from hedgedyn.errors import InputError, TuningError
 from hedgedyn.params import FrictionParams, HydraulicParams
@@ -305,6 +306,8 @@ def _tune_joint(
     )
 
 
+@interrupts_as_themselves
+@interrupts_as_themselves
 def tune_pid_gains(
     arm,
     reference,

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from hedgedyn._io import check_output_dir
+from hedgedyn._native import interrupts_as_themselves
 from hedgedyn.anfis.network import Anfis
 from hedgedyn.control.anfis_pid import (
     E_RANGE,
@@ -82,6 +83,7 @@ def _check_source(source: str) -> str:
     return source
 
 
+@interrupts_as_themselves
 def train_optimised(
     plant: Any,
     case: str = "top",
@@ -220,6 +222,7 @@ def anfis_pid_schedule(
     return AnfisGainSchedule(networks, ke, kec, bounds, source=source)
 
 
+@interrupts_as_themselves
 def train_networks(
     out: str | os.PathLike[str],
     *,

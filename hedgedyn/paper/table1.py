@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hedgedyn import _io
+from hedgedyn._native import interrupts_as_themselves
 from hedgedyn.errors import InputError, InputTypeError, SimulationError
 from hedgedyn.paper.anfis import DEFAULT_SOURCE
 from hedgedyn.paper.cases import INITIAL_STATES, base_gains, check_case, initial_state, reference
@@ -69,6 +70,7 @@ class Table1Result:
     """Scenario and model settings, for the JSON."""
 
 
+@interrupts_as_themselves
 def run_table1(
     case: str = "top",
     controllers: Sequence[str] = CONTROLLERS,

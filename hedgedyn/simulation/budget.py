@@ -24,22 +24,21 @@ default) every run is deterministic.
 Ctrl-C: CasADi checks for a signal inside IDAS's residual and turns the ``KeyboardInterrupt``
 into a solver failure ("the residual function failed unrecoverably"), which an engine would
 report as a :class:`~hedgedyn.errors.SimulationError` -- and ``except HedgedynError`` would
-swallow the user's Ctrl-C. :func:`interruptible` wraps the SIGINT (and a Python SIGTERM)
+swallow the user's Ctrl-C. Every engine runs inside :func:`interruptible` (defined in
+:mod:`hedgedyn._native`, re-exported here), which wraps the SIGINT (and a Python SIGTERM)
 handler for the duration of a run: the handler records what it raised, and the engine re-raises
-exactly that (a :class:`KeyboardInterrupt`) instead of any failure that follows it.
+exactly that (a :class:`KeyboardInterrupt`) instead of any failure that follows it. IDAS's
+diagnostics on the C-level stderr are captured around each call (none reach the terminal):
+a failure's message carries the time IDAS reached.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
 
+from hedgedyn._native import Interrupts, check_interrupt, interruptible
 from hedgedyn.errors import BudgetError, InputError, InputTypeError
 
 __all__ = [
@@ -47,6 +46,7 @@ __all__ = [
     "SEGMENT_TIME",
     "Interrupts",
     "RunBudget",
+    "check_interrupt",
     "interruptible",
 ]
 
@@ -154,74 +154,3 @@ class RunBudget:
         why = self.exceeded(steps)
         if why is not None:
             raise BudgetError(why, t_reached)
-
-
-class Interrupts:
-    """What the temporary signal handlers of :func:`interruptible` caught.
-
-    ``pending`` is the exception a handler raised (a :class:`KeyboardInterrupt`, or whatever the
-    handler it wraps raises, e.g. the CLI's SIGTERM), None if no signal came.
-    """
-
-    __slots__ = ("pending",)
-
-    def __init__(self) -> None:
-        self.pending: BaseException | None = None
-
-    def check(self) -> None:
-        """Re-raise the caught interrupt, if any (call it before reporting any failure)."""
-        if self.pending is not None:
-            raise self.pending
-
-
-_GUARDED = (signal.SIGINT, signal.SIGTERM)
-
-
-def _wrap(previous: Callable[..., Any], state: Interrupts) -> Callable[..., Any]:
-    def handler(signum: int, frame: Any) -> None:
-        try:
-            previous(signum, frame)
-        except BaseException as exc:
-            state.pending = exc
-            raise
-
-    return handler
-
-
-@contextlib.contextmanager
-def interruptible() -> Iterator[Interrupts]:
-    """Run the body with SIGINT (and a Python SIGTERM handler) recorded, then re-raised.
-
-    Inside, the SIGINT handler in force (Python's default raises :class:`KeyboardInterrupt`)
-    is wrapped: what it raises is recorded in the yielded :class:`Interrupts` and raised as
-    usual. In Python code that interrupts the run at once; inside CasADi (IDAS's residual
-    checks for signals) it becomes a solver failure, which the engine must not report:
-    the body calls :meth:`Interrupts.check` before it raises or returns a failure, and on
-    leaving, any exception raised after an interrupt is replaced by the interrupt itself. A
-    SIGTERM handler is wrapped only when it is a Python function (e.g. the CLI's, which raises
-    a :class:`KeyboardInterrupt` subclass); ignored or default signals are left alone. Outside
-    the main thread (where Python cannot set handlers, and receives no signal) this does nothing.
-    """
-    state = Interrupts()
-    if threading.current_thread() is not threading.main_thread():
-        yield state
-        return
-    saved: list[tuple[int, Any]] = []
-    try:
-        for sig in _GUARDED:
-            previous = signal.getsignal(sig)
-            if sig == signal.SIGINT and previous in (signal.SIG_DFL, None):
-                previous = signal.default_int_handler
-            if callable(previous):
-                saved.append((sig, signal.getsignal(sig)))
-                signal.signal(sig, _wrap(previous, state))
-        try:
-            yield state
-        except BaseException as exc:
-            if state.pending is not None and exc is not state.pending:
-                raise state.pending from None
-            raise
-        state.check()
-    finally:
-        for sig, previous in reversed(saved):
-            signal.signal(sig, previous)

@@ -36,6 +36,7 @@ a gain schedule's ``ec`` are the exact error rate instead of a backward differen
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -44,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, map_rows, scratch_dir
+from hedgedyn._native import captured_stderr, idas_diagnostic
 from hedgedyn.control import ContinuousLaw
 from hedgedyn.errors import (
     BudgetError,
@@ -347,6 +349,15 @@ def _simulate_continuous(
             "jit=True needs a C compiler and a fully symbolic (SX) plant; use jit=False"
         )
     use_jit = bool(can_jit if jit == "auto" else jit)
+    if first_failure(plant, t[:1], grid.x0[None, :]) is not None:
+        # x0 itself leaves physics: reported at t = 0 without asking IDAS, which would fail
+        # on it at a time that says nothing
+        xa0 = np.concatenate([grid.x0, law.x0])[None, :]
+        st0 = {**dict.fromkeys(_STATS, 0), "segments": 0}
+        return _result(
+            plant, law, controller, grid, use_jit, xa0, st0, None, "IdasInterface",
+            raise_on_failure=raise_on_failure,
+        )  # fmt: skip
     segment = segment_samples(float(dt), n_samples)
     loops, _ = _integrator(plant, law, reference, grid, options, d_expr, use_jit, segment)
     xa = np.empty((t.size, grid.x0.size + law.x0.size))
@@ -369,14 +380,19 @@ def _simulate_continuous(
         args = [values.get(name, np.zeros(F.numel_in(i))) for i, name in enumerate(names)]
         seg_st: dict[str, Any] = {}
         try:
-            outs = dict(zip(F.name_out(), evaluate_dense(F, *args, stats=seg_st), strict=True))
+            with captured_stderr() as err:
+                outs = evaluate_dense(F, *args, stats=seg_st)
+            outs = dict(zip(F.name_out(), outs, strict=True))
         except SolverError as exc:
             interrupts.check()
-            # IDAS stopped at tcur (from the segment's start): the rows before it are valid
-            t_fail = float(t[k0]) + float(exc.stats.get("tcur", math.nan))
-            if not math.isfinite(t_fail):
-                t_fail = float(t[k0])
-            failure = SimulationError(str(exc).split(" failed: ", 1)[-1], t_fail)
+            # IDAS stopped at the time its diagnostics name, or its tcur (both from the
+            # segment's start): the rows before it are valid
+            reached, said = idas_diagnostic(err.text)
+            tcur = float(exc.stats.get("tcur", math.nan))
+            local = reached if reached is not None else tcur
+            t_fail = float(t[k0]) + local if math.isfinite(local) and local >= 0 else float(t[k0])
+            message = str(exc).split(" failed: ", 1)[-1]
+            failure = SimulationError(f"IDAS: {said} ({message})" if said else message, t_fail)
             failure.__cause__ = exc
             _add_stats(st, exc.stats)
             n_ok = int(np.searchsorted(t[k0 + 1 : k0 + length + 1], t_fail, side="right"))
@@ -388,6 +404,8 @@ def _simulate_continuous(
             k0 += n_ok
             break
         interrupts.check()
+        if err.text:
+            sys.stderr.write(err.text)  # a successful call's diagnostics are not ours to drop
         _add_stats(st, seg_st)
         segments += 1
         xa[k0 + 1 : k0 + length + 1] = outs["xf"]

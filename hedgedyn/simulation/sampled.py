@@ -26,6 +26,7 @@ from hedgedyn.errors import BudgetError, InputError, SimulationError
 from hedgedyn.simulation.budget import Interrupts, RunBudget, interruptible
 from hedgedyn.simulation.grid import (
     disturbance_samples,
+    first_failure,
     prepare_run,
     unpack_states,
     valid_prefix,
@@ -203,6 +204,8 @@ def _simulate_sampled(
 
     failure: SimulationError | None = None
     last = n_steps
+    # x0 itself may leave physics: then it is the first failure, and IDAS is not asked
+    start_bad = first_failure(plant, t[:1], x[None, :]) is not None
     budget.start()
     for k in iterator:
         xs[k] = x
@@ -222,6 +225,9 @@ def _simulate_sampled(
             logs[key][k] = val
         if k == n_steps:
             continue  # the last input is computed and logged, not applied (the bar completes)
+        if start_bad:
+            last = 0
+            break
         why = budget.exceeded(int(sampler.stats().get("nsteps", 0))) if k else None
         if why is not None:
             failure, last = BudgetError(why, tk), k

@@ -48,6 +48,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Final
 
 from hedgedyn._checks import positive_int
+from hedgedyn._native import check_interrupt, interrupts_as_themselves
 from hedgedyn.errors import HedgedynError, InputError, MissingDependencyError
 
 __all__ = [
@@ -132,6 +133,7 @@ def _apply(
         try:
             out.append(function(row))
         except Exception as exc:
+            check_interrupt()  # a Ctrl-C that native code made an exception of
             if errors == "return":  # in the row's place, by request
                 out.append(RowError(exc))
                 continue
@@ -313,6 +315,7 @@ def iter_batches(
         yield from _iter_dask(function, rows, batches, workers, scheduler, errors)
 
 
+@interrupts_as_themselves
 def run_batch(
     function: Callable[[Any], Any],
     rows: Sequence[Any],

@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 
 from hedgedyn import paper
 from hedgedyn._io import atomic_write, write_json, write_text
+from hedgedyn._native import check_interrupt, interrupts_as_themselves
 from hedgedyn.dynamics import RigidBodyModel
 from hedgedyn.errors import HedgedynWarning, InputError, MissingDependencyError
 from hedgedyn.hydraulic import ActuatorSet
@@ -273,6 +274,7 @@ def _check_design(tuning: str, engine: str | None) -> str:
     return engine
 
 
+@interrupts_as_themselves
 def evaluate(
     u: Sequence[float],
     factors: Sequence[Factor] = FACTORS,
@@ -340,6 +342,7 @@ def evaluate(
                 res = simulate(arm, ctrls[name], ref, t_final=t_final, x0=x0, engine=engine)
                 mae[name] = res.metrics().mae
     except Exception as exc:  # a failed evaluation is a result (NaN), not the end of the study
+        check_interrupt()  # a Ctrl-C that native code made an exception of
         warnings.warn(f"sensitivity sample {list(u)} failed: {exc}", HedgedynWarning, stacklevel=2)
         return out
     vals = [mae[c] for c in paper.CONTROLLERS]
@@ -525,6 +528,7 @@ def _ranking(Y: NDArray[np.float64]) -> tuple[float, float]:
     return float(np.mean(kept)), float(np.mean(beats))
 
 
+@interrupts_as_themselves
 def morris_screening(
     r: int = 6,
     *,
@@ -608,6 +612,7 @@ def _ranking_flips(X: NDArray[np.float64], Y: NDArray[np.float64], k: int) -> ND
         return flips / steps
 
 
+@interrupts_as_themselves
 def sobol_indices(
     screening: SensitivityResult,
     n: int = 32,

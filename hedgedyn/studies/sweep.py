@@ -56,6 +56,7 @@ import numpy as np
 from hedgedyn import paper
 from hedgedyn._checks import positive_int
 from hedgedyn._io import atomic_write, check_output_dir, check_output_path, write_text
+from hedgedyn._native import check_interrupt, interrupts_as_themselves
 from hedgedyn.errors import (
     DataNotFoundError,
     InputError,
@@ -313,6 +314,7 @@ def _empty_metrics() -> dict[str, Any]:
     return {f"{m}_{j + 1}": None for m in _METRICS for j in range(_N_JOINTS)}
 
 
+@interrupts_as_themselves
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one spec and return its table row; an ``Exception`` becomes a failed row.
 
@@ -353,6 +355,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         else:
             row.update(_empty_metrics(), success=False, error=f"SimulationError: {res.message}")
     except Exception as exc:  # a failed run is a result, not the end of the sweep
+        check_interrupt()  # a Ctrl-C that native code made an exception of
         row.setdefault("t_end", None)
         row.setdefault("idas_steps", None)
         row.update(_empty_metrics(), success=False, error=f"{type(exc).__name__}: {exc}")
@@ -483,6 +486,7 @@ def _run_inprocess(todo: Sequence[RunSpec], runner: Callable, done: Callable) ->
         try:
             row = runner(spec)
         except Exception as exc:  # as the other backends: recorded, not fatal
+            check_interrupt()  # a Ctrl-C that native code made an exception of
             row = _failed_row(spec, exc)
         done(spec, row)
 
@@ -530,6 +534,7 @@ def _failed_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
     }
 
 
+@interrupts_as_themselves
 def run_sweep(
     specs: Sequence[RunSpec],
     out: str | Path | None = None,
