@@ -22,6 +22,7 @@ put it into its own exception (or drop it) instead of letting it reach the termi
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import os
@@ -176,6 +177,7 @@ def _sink() -> Any:
     if pid not in _SINK:  # one per process (a forked child must not share its parent's)
         _SINK.clear()
         _SINK[pid] = tempfile.TemporaryFile(mode="w+b")  # noqa: SIM115 - kept open, reused
+        atexit.register(_SINK[pid].close)
     return _SINK[pid]
 
 

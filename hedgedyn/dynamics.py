@@ -25,6 +25,7 @@ All quantities are SI: rad and m for :math:`\\theta` (prismatic joints in m), N 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -36,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from hedgedyn._native import captured_stderr
 from hedgedyn._resources import urdf_path
 from hedgedyn.errors import DataNotFoundError, InputError, InputTypeError
 
@@ -911,8 +913,9 @@ class RigidBodyModel:
         ------
         hedgedyn.errors.DataNotFoundError
             If ``path`` does not exist (a ``FileNotFoundError``).
-        ValueError
-            If Pinocchio cannot parse the file, or ``gravity`` is not finite.
+        hedgedyn.errors.InputError
+            If Pinocchio cannot parse the file (with urdfdom's message, which no longer goes
+            to stderr), or ``gravity`` is not finite.
         UnsupportedModelError
             If the URDF has a joint that is not revolute or prismatic.
         """
@@ -922,9 +925,18 @@ class RigidBodyModel:
         if not np.isfinite(gravity):
             raise InputError(f"gravity must be a finite number (m/s^2), got {gravity!r}")
         try:
-            model = pin.buildModelFromUrdf(str(p))
+            # urdfdom prints its parse errors to the C-level stderr: they go into the message
+            with captured_stderr() as err:
+                model = pin.buildModelFromUrdf(str(p))
         except (RuntimeError, ValueError) as exc:
-            raise InputError(f"Pinocchio could not parse the URDF {str(p)!r}: {exc}") from exc
+            said = " ".join(" ".join(err.text.split()).split())
+            detail = f" (urdfdom: {said})" if said else ""
+            raise InputError(
+                f"Pinocchio could not parse the URDF {str(p)!r}: {' '.join(str(exc).split())}"
+                f"{detail}"
+            ) from exc
+        if err.text:
+            sys.stderr.write(err.text)  # a successful parse's warnings are the user's to see
         model.gravity = pin.Motion(np.array([0.0, 0.0, -float(gravity)]), np.zeros(3))
         return cls(model, source=f"URDF {str(p)!r}")
 

@@ -737,6 +737,15 @@ def plant_structure(arm: HydraulicArm) -> PlantStructure:
     return hit
 
 
+def _check_params(params: object) -> None:
+    if params is not None and not isinstance(params, HydraulicParams):
+        raise InputTypeError(
+            f"params must be a HydraulicParams (e.g. hedgedyn.params.load_params(path) for a "
+            f"TOML file) or None for the shipped defaults, got {params!r} "
+            f"({type(params).__name__})"
+        )
+
+
 class HydraulicArm:
     """The 4-DOF hydraulic arm of the seed paper: rigid body (URDF) + valve-controlled actuators.
 
@@ -778,6 +787,7 @@ class HydraulicArm:
         n = rigid_body.nq
         if len(actuators) != n:
             raise InputError(f"the arm has {n} joints but {len(actuators)} actuators were given")
+        _check_params(params)
         self.rigid_body = rigid_body
         self.actuators = actuators
         self.params = params
@@ -820,7 +830,14 @@ class HydraulicArm:
             Valve voltage limit.
         urdf : str, optional
             Another URDF of a 4-joint arm.
+
+        Raises
+        ------
+        hedgedyn.errors.InputTypeError
+            If ``params`` is not a :class:`~hedgedyn.params.HydraulicParams` (e.g. a file
+            name: load it with :func:`hedgedyn.params.load_params`).
         """
+        _check_params(params)
         hp = load_params() if params is None else params
         if valve_model is None:
             valve_model = "orifice" if cylinder_model == "two-chamber" else "linear"

@@ -7,6 +7,7 @@ the numbers ``table1 --json`` writes; the files each command says it wrote, read
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -644,3 +645,100 @@ def test_sensitivity_checks_its_arguments_before_running(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("hedgedyn: error:") and match in err
+
+
+# ---------------------------------------------------------------- Ctrl-C at any moment
+def _signal_at(argv: list[str], offset: float, sig: int, cwd: Path, env: dict) -> tuple:
+    """Run ``python -m hedgedyn ARGV`` in its own process group, send ``sig`` to the group
+    (as a terminal's Ctrl-C reaches every process of the job, the C compiler included)
+    ``offset`` s after the start; return (exit status, stderr, seconds from signal to exit)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hedgedyn", *argv],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    time.sleep(offset)
+    sent = time.perf_counter()
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, err, time.perf_counter() - sent
+
+
+def _child_env(tmp_path: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(hd.__file__).parents[1])
+    env["OMP_NUM_THREADS"] = "1"
+    env["HEDGEDYN_JIT_CACHE"] = str(tmp_path / "jit")  # cold: the compilers run
+    return env
+
+
+def _assert_clean_interrupt(code, err, late, sig, command, outputs) -> None:
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert code == 128 + sig, (code, err[-2000:])
+    assert "Traceback" not in err and "failed" not in err.lower(), err[-2000:]
+    assert lines and lines[-1].startswith("hedgedyn"), err[-2000:]
+    word = "terminated" if sig == signal.SIGTERM else "interrupted"
+    assert word in lines[-1], lines[-1]
+    if command not in lines[-1]:  # only while the package was still being imported
+        assert "while starting" in lines[-1], lines[-1]
+    # one second asked; 0.5 s of margin on a loaded two-core machine
+    assert late < 1.5, (late, err[-500:])
+    for path in outputs:
+        assert not path.exists(), f"{path} was written by an interrupted run"
+
+
+# offsets: importing the package (~1 s), building and compiling the plant's and the
+# controllers' loops (cold JIT cache), tuning, the IDAS runs of the sampled engine
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("offset", [0.8, 1.6, 2.6, 4.0, 6.0])
+def test_item1_ctrl_c_stops_table1_sampled_at_any_moment(tmp_path, offset) -> None:
+    out = tmp_path / "ix.json"
+    argv = ["table1", "--engine", "sampled", "--json", str(out), "--no-progress"]
+    code, err, late = _signal_at(argv, offset, signal.SIGINT, tmp_path, _child_env(tmp_path))
+    _assert_clean_interrupt(code, err, late, signal.SIGINT, "table1", [out])
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize(("offset", "sig"), [(3.0, signal.SIGINT), (5.0, signal.SIGTERM)])
+def test_item1_ctrl_c_and_sigterm_stop_sensitivity(tmp_path, offset, sig) -> None:
+    out = tmp_path / "sens"
+    argv = ["sensitivity", "--morris-r", "2", "--sobol-n", "0", "--t-final", "0.2"]
+    argv += ["--tuning", "nominal", "--backend", "inprocess", "--out-dir", str(out)]
+    code, err, late = _signal_at(
+        [*argv, "--no-progress"], offset, sig, tmp_path, _child_env(tmp_path)
+    )
+    _assert_clean_interrupt(code, err, late, sig, "sensitivity", [out])
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("offset", [2.5, 4.0])
+def test_item1_ctrl_c_stops_sweep(tmp_path, offset) -> None:
+    out = tmp_path / "sw.parquet"
+    argv = ["sweep", "--controllers", "PID", "--families", "step", "--samples", "4"]
+    argv += ["--t-final", "0.5", "--backend", "inprocess", "--out", str(out), "--no-progress"]
+    code, err, late = _signal_at(argv, offset, signal.SIGINT, tmp_path, _child_env(tmp_path))
+    if code == 0:  # it finished first (a fast machine): then it wrote everything
+        assert out.exists() and "Traceback" not in err
+        return
+    _assert_clean_interrupt(code, err, late, signal.SIGINT, "sweep", [out])
+
+
+def test_item1_cli_error_after_an_interrupt_is_the_interrupt(monkeypatch, capsys) -> None:
+    # native code that swallowed a Ctrl-C into an error (a SystemError, a failed run): the
+    # command reports the interrupt, not the error, and writes nothing
+    def swallowed(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            pass  # what CasADi's signal check does: the exception is dropped ...
+        raise SystemError("DM.__array__ returned a result with an exception set")  # ... and
+
+    monkeypatch.setattr(cli, "run_table1", swallowed)
+    assert main(["table1", "--no-progress"]) == 130
+    assert "interrupted" in capsys.readouterr().err

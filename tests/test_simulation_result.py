@@ -176,7 +176,7 @@ def test_item15_plot_returns_a_figure_of_tracking_and_error_per_joint(tmp_path) 
         np.testing.assert_allclose(bottom[j].get_lines()[0].get_ydata(), [0.1, -0.2][j])
     assert top[0].get_ylabel() == "angle (rad)" and bottom[0].get_ylabel() == "error (rad)"
     assert len(res.plot(joints=[2]).get_axes()) == 2
-    with raises(ValueError, match=r"joints must be in 1\.\.2, got \[3\]"):
+    with raises(ValueError, match=r"joints must be .*integers in 1\.\.2\), got \[3\]"):
         res.plot(joints=[3])
     # Saved as PNG (signature: PNG spec 5.2), SVG (XML root svg, SVG 1.1 5.1), PDF (ISO 32000)
     signatures = {"png": b"\x89PNG\r\n\x1a\n", "svg": b"<?xml", "pdf": b"%PDF-"}

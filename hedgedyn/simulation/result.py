@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from hedgedyn.errors import IncompleteRunError, InputError
+from hedgedyn.errors import IncompleteRunError, InputError, InputTypeError
 from hedgedyn.simulation.metrics import MetricError, TrackingMetrics, tracking_metrics
 
 if TYPE_CHECKING:
@@ -154,12 +154,19 @@ class SimulationResult:
         pandas.DataFrame
             The series, with the units by signal in ``df.attrs["units"]``.
 
+        Raises
+        ------
+        hedgedyn.errors.InputTypeError
+            If ``wide`` is not True or False.
+
         Notes
         -----
         Signals: ``q``, ``qd``, ``q_ref``, ``qd_ref``, ``error``, ``u`` and every plant signal
         (``tau``, ``p_load``, ...) and logged quantity (a PID's gains as ``Kp``, ``Ki``,
         ``Kd``). Units are in the ``unit`` column (tidy) and in ``df.attrs["units"]``.
         """
+        if not isinstance(wide, bool | np.bool_):
+            raise InputTypeError(f"wide must be True or False, got {wide!r}")
         # pandas (0.2 s of import) only when a table is asked for
         import pandas as pd
 
@@ -221,6 +228,21 @@ class SimulationResult:
                 out[name] = (arr.reshape(arr.shape[0], -1), SIGNAL_UNITS.get(name, ""))
         return out
 
+    def _joints(self, joints: object) -> list[int]:
+        """``joints`` of :meth:`plot`, checked: 1-based joint numbers, at least one."""
+        want = f"a sequence of 1-based joint numbers (integers in 1..{self.n_joints})"
+        if isinstance(joints, (str, bytes)) or not isinstance(joints, Sequence | np.ndarray):
+            raise InputTypeError(f"joints must be {want}, got {joints!r}")
+        items = list(joints)
+        wrong = [j for j in items if isinstance(j, bool) or not isinstance(j, int | np.integer)]
+        if wrong:
+            raise InputTypeError(f"joints must be {want}, got {joints!r} (not integers: {wrong})")
+        js = [int(j) for j in items]
+        bad = [j for j in js if not 1 <= j <= self.n_joints]
+        if bad or not js:
+            raise InputError(f"joints must be {want}, got {joints!r}")
+        return js
+
     def plot(self, *, joints: Sequence[int] | None = None, figure: Figure | None = None) -> Figure:
         """Tracking and tracking error per joint, as a matplotlib Figure (no pyplot state).
 
@@ -236,14 +258,18 @@ class SimulationResult:
         matplotlib.figure.Figure
             Two rows: angle and reference (rad), and the tracking error (rad), one column per
             joint. Save it with ``fig.savefig("run.pdf")`` (PNG, SVG and PDF work).
+
+        Raises
+        ------
+        hedgedyn.errors.InputTypeError
+            If ``joints`` is not a sequence of integers (e.g. names, or a string).
+        hedgedyn.errors.InputError
+            If a joint number is outside ``1..n_joints``, or none is given.
         """
         # matplotlib (0.25 s of import) only when a figure is asked for
         from matplotlib.figure import Figure
 
-        js = list(range(1, self.n_joints + 1)) if joints is None else [int(j) for j in joints]
-        bad = [j for j in js if not 1 <= j <= self.n_joints]
-        if bad:
-            raise InputError(f"joints must be in 1..{self.n_joints}, got {bad}")
+        js = list(range(1, self.n_joints + 1)) if joints is None else self._joints(joints)
         fig = Figure(figsize=(3.2 * len(js), 5.0)) if figure is None else figure
         axes = fig.subplots(2, len(js), squeeze=False, sharex=True)
         for c, j in enumerate(js):
