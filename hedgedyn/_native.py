@@ -25,6 +25,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import functools
+import io
 import os
 import re
 import signal
@@ -186,11 +187,11 @@ def captured_stderr() -> Iterator[CapturedStderr]:
     """Redirect the process's file descriptor 2 into a temporary file around the body.
 
     Yields a :class:`CapturedStderr` whose ``text`` holds, after the body, what was written
-    to the descriptor (C libraries' ``fprintf(stderr, ...)``, and Python's own ``sys.stderr``,
-    flushed before and after). Nothing reaches the real stderr; the caller decides what to do
-    with it. Cheap enough to wrap every sample of a run (a few system calls, about 5 us: the
-    file is reused). The descriptor is process-wide, so only the main thread captures; in
-    other threads the body runs with stderr as it is.
+    to the descriptor (C libraries' ``fprintf(stderr, ...)``) and to Python's ``sys.stderr``
+    (CasADi's messages go there; it is flushed first and swapped meanwhile). Nothing
+    reaches the real stderr; the caller decides what to do with it. Cheap enough to wrap every
+    sample of a run (five system calls: the file is reused). The descriptor is process-wide,
+    so only the main thread captures; in other threads the body runs with stderr as it is.
     """
     captured = CapturedStderr()
     if threading.current_thread() is not threading.main_thread():
@@ -205,19 +206,22 @@ def captured_stderr() -> Iterator[CapturedStderr]:
         return
     sink = _sink()
     fd = sink.fileno()
+    # CasADi writes its messages (IDAS's among them) through Python's sys.stderr, whatever
+    # that is (a test runner's capture): swapped too
+    python_stderr, sys.stderr = sys.stderr, io.StringIO()
     try:
         os.dup2(fd, 2)
         yield captured
     finally:
-        with contextlib.suppress(Exception):
-            sys.stderr.flush()
+        said, sys.stderr = sys.stderr.getvalue(), python_stderr
         os.dup2(saved, 2)
         os.close(saved)
         size = os.fstat(fd).st_size
         if size:
-            captured.text = os.pread(fd, size, 0).decode("utf-8", "replace")
+            said = os.pread(fd, size, 0).decode("utf-8", "replace") + said
             os.ftruncate(fd, 0)
             os.lseek(fd, 0, os.SEEK_SET)
+        captured.text = said
 
 
 _IDAS_TIME = re.compile(r"\bAt t\s*=\s*([-+0-9.eE]+)")

@@ -517,3 +517,12 @@ def test_inertial_parameters_read_the_urdf() -> None:
 
     m2 = with_inertial_parameters(rb.pinocchio_model, {"link2.mass": 10.0})
     assert kinematic_key(m2) == kinematic_key(rb.pinocchio_model)
+
+
+def test_item8_a_corrupt_urdf_says_why_without_printing_to_stderr(tmp_path: Path, capfd) -> None:
+    bad = tmp_path / "corrupt.urdf"
+    bad.write_text('<robot name="x"><link name="a"/><joint name="j" type="revolute">\n')
+    capfd.readouterr()
+    with raises(ValueError, match=r"corrupt\.urdf.*\(urdfdom: .*XML_ERROR_PARSING"):
+        RigidBodyModel.from_urdf(bad)
+    assert capfd.readouterr().err == ""  # urdfdom's C++ lines are in the message only

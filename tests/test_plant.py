@@ -697,3 +697,48 @@ def test_a_perturbed_plant_run_equals_an_independent_integration(arm) -> None:
     )
     res = hd.simulate(other, pid, ref, t_final=0.3, x0=x0, options=tight)
     assert np.max(np.abs(res.q - sol.y[:n].T)) < 1e-8
+
+
+@pytest.mark.parametrize("params", ["x", "params.toml", {"supply": 1}, 3.0])
+def test_item8_default_params_must_be_hydraulic_params(params) -> None:
+    with raises(TypeError, match=r"params must be a HydraulicParams .*load_params.*got "):
+        HydraulicArm.default(params=params)
+    with raises(TypeError, match=r"params must be a HydraulicParams"):
+        HydraulicArm(
+            hd.HydraulicArm.default().rigid_body,
+            hd.HydraulicArm.default().actuators,
+            params=params,
+        )
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("engine", ["sampled", "continuous"])
+def test_item8_idas_failure_carries_the_time_idas_reached(engine, capfd) -> None:
+    # IDAS prints "At t = 3.75e-06, mxstep steps taken ..." on the C stderr and CasADi raises
+    # without the time: the message must carry it, and nothing reach the terminal
+    arm = HydraulicArm.default()
+    ctrl = hd.paper.controller("PID", arm)
+    ref, x0 = hd.paper.reference("top"), hd.paper.initial_state("top", arm)
+    opts = IdasOptions(max_num_steps=3)
+    capfd.readouterr()
+    with raises(SimulationError, match=r"failed at t = [0-9.e-]+ s: IDAS: mxstep steps") as info:
+        hd.simulate(arm, ctrl, ref, t_final=0.05, x0=x0, engine=engine, options=opts)
+    assert 0 < info.value.time < 1e-3  # inside the first sample, not its start (t = 0)
+    assert f"{info.value.time:g}" in str(info.value)
+    assert "At t" not in capfd.readouterr().err
+    res = hd.simulate(
+        arm, ctrl, ref, t_final=0.05, x0=x0, engine=engine, options=opts, raise_on_failure=False
+    )
+    assert not res.success and "mxstep" in res.message
+
+
+@pytest.mark.parametrize("engine", ["sampled", "continuous", "rk4"])
+def test_item8_x0_outside_physics_fails_at_t0_without_idas_on_stderr(engine, capfd) -> None:
+    arm = HydraulicArm.default()
+    x0 = hd.paper.initial_state("top", arm).copy()
+    x0[2 * arm.n_joints] = 1e12  # a torque of 1e12 N m: a load pressure of 6e9 MPa
+    capfd.readouterr()
+    with raises(PhysicsError, match=r"failed at t = 0 s: joint 1: load pressure"):
+        hd.simulate(arm, hd.paper.controller("PID", arm), hd.paper.reference("top"),
+                    t_final=0.05, x0=x0, engine=engine)  # fmt: skip
+    assert capfd.readouterr().err == ""

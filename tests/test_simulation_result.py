@@ -220,3 +220,28 @@ def test_an_empty_failed_result_names_the_time_it_failed_at() -> None:
     for partial in (False, True):
         with raises(hd.errors.IncompleteRunError, match="no sample kept.*outside its stroke"):
             res.metrics(partial=partial)
+
+
+@pytest.mark.parametrize(
+    ("joints", "exc", "match"),
+    [
+        (["a"], TypeError, r"joints must be a sequence of 1-based joint numbers .*\['a'\]"),
+        ("12", TypeError, r"got '12'"),
+        ([1.0], TypeError, r"not integers: \[1\.0\]"),
+        ([True], TypeError, r"not integers: \[True\]"),
+        (3, TypeError, r"got 3"),
+        ([], ValueError, r"got \[\]"),
+        ([0], ValueError, r"integers in 1\.\.2\), got \[0\]"),
+    ],
+)
+def test_item8_plot_joints_are_checked(joints, exc, match) -> None:
+    with raises(exc, match=match):
+        _result().plot(joints=joints)
+    assert len(_result().plot(joints=np.array([2])).get_axes()) == 2
+
+
+@pytest.mark.parametrize("wide", ["yes", 1, None, "False"])
+def test_item8_to_pandas_wide_must_be_a_bool(wide) -> None:
+    with raises(TypeError, match=rf"wide must be True or False, got {wide!r}"):
+        _result().to_pandas(wide=wide)
+    assert _result().to_pandas(wide=np.bool_(True)).shape[0] == 5

@@ -14,7 +14,7 @@ import pytest
 from conftest import raises
 
 import hedgedyn as hd
-from hedgedyn.control import DiscreteLaw, LawController
+from hedgedyn.control import DiscreteLaw, LawController, static_laws
 from hedgedyn.errors import IncompleteRunError, SimulationError
 from hedgedyn.simulation import DEFAULT_ENGINE, ENGINES, simulate
 
@@ -161,3 +161,77 @@ def test_item10_bad_inputs_name_the_argument_before_casadi(
     with raises(ValueError, match=match) as info:
         simulate(arm, pid, ref, x0=x0, dt=1e-3, engine=engine, **options)
     assert "Function::call" not in str(info.value) and "IDA_" not in str(info.value)
+
+
+# ------------------------------------------------ the first sample that leaves physics
+def _bang_law(arm, volts: float) -> LawController:
+    """Full voltage towards the reference (smoothed over 1 mrad): pressures leave physics
+    within 0.2 s, on every engine."""
+    n = arm.n_joints
+    t, r, y, p = ca.SX.sym("t"), ca.SX.sym("r", 3 * n), ca.SX.sym("y", 3 * n), ca.SX.sym("p")
+    u = p * ca.tanh((r[:n] - y[:n]) / 1e-3)
+    law = ca.Function("bang", [t, r, y, p], [u, ca.SX(0, 1)], ["t", "r", "y", "p"], ["u", "log"])
+    discrete, continuous = static_laws(law, p=np.array([volts]), log_shapes={})
+    return LawController(discrete, dt=1e-3, name="bang", continuous=continuous)
+
+
+class _Bang:
+    """The custom-controller tutorial's plain-Python controller, at 10 V."""
+
+    name, n_joints, dt = "bang", 4, 1e-3
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, t, r, y):
+        return 10.0 * np.sign(r[:4] - y[:4])
+
+    def logged(self):
+        return {}
+
+
+def _first_failure(arm, ctrl, x0, engine, t_final, raise_on_failure):
+    try:
+        res = simulate(
+            arm, ctrl, REF, t_final=t_final, x0=x0, engine=engine,
+            raise_on_failure=raise_on_failure,
+        )  # fmt: skip
+    except SimulationError as exc:
+        assert raise_on_failure
+        return exc.time, str(exc)
+    assert not raise_on_failure and not res.success
+    assert res.t[-1] == pytest.approx(float(res.message.split("t = ")[1].split(" s")[0]))
+    return float(res.t[-1]), res.message
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("engine", ["sampled", "rk4", "continuous"])
+def test_item2_every_engine_reports_the_first_sample_that_leaves_physics(arm, x0, engine) -> None:
+    ctrl = _bang_law(arm, 10.0)
+    seen = {
+        (t_final, mode): _first_failure(arm, ctrl, x0, engine, t_final, mode)
+        for t_final in (0.3, 1.0, 2.5)
+        for mode in (True, False)
+    }
+    times = {round(t, 9) for t, _ in seen.values()}
+    messages = {m for _, m in seen.values()}
+    assert len(times) == 1 and len(messages) == 1, seen  # whatever t_final and the mode
+    t_fail = times.pop()
+    assert 0 < t_fail < 0.3
+    # it is the first: every sample before it is inside physics
+    res = simulate(arm, ctrl, REF, t_final=round(t_fail - 1e-3, 3), x0=x0, engine=engine)
+    assert res.success
+
+
+@pytest.mark.timeout(120)
+def test_item2_the_tutorials_python_controller_at_10_volts(arm, x0) -> None:
+    # raise_on_failure=True reported a later cylinder end stop (t = 0.501 s) than the
+    # load-pressure limit that raise_on_failure=False reported (t = 0.029 s)
+    seen = {
+        (t_final, mode): _first_failure(arm, _Bang(), x0, "sampled", t_final, mode)
+        for t_final in (0.1, 1.0)
+        for mode in (True, False)
+    }
+    assert len(set(seen.values())) == 1, seen
+    t_fail, message = next(iter(seen.values()))
+    assert t_fail == pytest.approx(0.029) and "load pressure" in message
