@@ -110,8 +110,9 @@ class IdasOptions:
     """Maximum BDF order (IDAS ``max_order``)."""
     jit: bool | Literal["auto"] = "auto"
     """Compile the DAE residual and its Jacobian to machine code with the system's C compiler
-    (CasADi ``jit`` with the ``shell`` compiler). ``"auto"``: when ``gcc`` or ``cc`` is on the
-    PATH. It makes IDAS's Jacobian evaluations about 10x cheaper; results are the same to
+    (:func:`hedgedyn._jit.compile_function` with ``-O2``, cached on disk; a Ctrl-C while it
+    compiles is a ``KeyboardInterrupt``). ``"auto"``: when ``gcc`` or ``cc`` is on the PATH.
+    It makes IDAS's Jacobian evaluations about 10x cheaper; results are the same to
     rounding."""
 
     def __post_init__(self) -> None:
