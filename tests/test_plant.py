@@ -145,8 +145,9 @@ def test_idas_failure_raises_with_time_and_message(arm: HydraulicArm) -> None:
     sampler = arm.sampler(DT, options=IdasOptions(max_num_steps=1, jit=False))
     with raises(SimulationError) as exc:
         sampler(0.25, x0, u + 5.0, np.zeros(4))
-    assert exc.value.time == 0.25
-    assert "0.25" in str(exc.value)
+    # the time IDAS reached inside the sample (its diagnostics name it), not the sample's start
+    assert 0.25 < exc.value.time < 0.25 + DT
+    assert "0.25" in str(exc.value) and "IDAS: mxstep steps" in str(exc.value)
     assert exc.value.solver_message
 
 
