@@ -45,7 +45,7 @@ except KeyboardInterrupt:
     # as anywhere later in the command; a script importing hedgedyn gets the interrupt
     if not _started_as_command():
         raise
-    print("hedgedyn: interrupted while starting; nothing was written", file=_sys.stderr)
+    _sys.stderr.write("hedgedyn: interrupted while starting; nothing was written\n")
     raise SystemExit(130) from None
 
 __all__ = [
