@@ -20,16 +20,7 @@ The names a user needs first::
 All quantities are SI (m, rad, s, kg, N, Pa, m^3/s, V).
 """
 
-import os as _os
-import sys as _sys
-
-
-def _started_as_command() -> bool:
-    """Whether this process is the ``hedgedyn`` command (or ``python -m hedgedyn``)."""
-    argv = list(getattr(_sys, "orig_argv", ()))
-    by_module = "-m" in argv[:-1] and argv[argv.index("-m") + 1] == "hedgedyn"
-    return by_module or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "hedgedyn"
-
+from hedgedyn._native import exit_if_starting_command as _exit_if_starting_command
 
 try:
     from hedgedyn import paper
@@ -41,12 +32,10 @@ try:
     from hedgedyn.plant import HydraulicArm
     from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
 except KeyboardInterrupt:
-    # Ctrl-C while the command starts (importing takes about a second): one line and 130,
-    # as anywhere later in the command; a script importing hedgedyn gets the interrupt
-    if not _started_as_command():
-        raise
-    _sys.stderr.write("hedgedyn: interrupted while starting; nothing was written\n")
-    raise SystemExit(130) from None
+    # Ctrl-C while the command starts: one line and 130; a script importing hedgedyn gets
+    # the interrupt
+    _exit_if_starting_command()
+    raise
 
 __all__ = [
     "Anfis",

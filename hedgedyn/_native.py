@@ -40,10 +40,12 @@ __all__ = [
     "Interrupts",
     "captured_stderr",
     "check_interrupt",
+    "exit_if_starting_command",
     "idas_diagnostic",
     "idas_time",
     "interruptible",
     "interrupts_as_themselves",
+    "started_as_command",
 ]
 
 
@@ -159,6 +161,23 @@ def interrupts_as_themselves(function: F) -> F:
             return function(*args, **kwargs)
 
     return wrapper  # type: ignore[return-value]
+
+
+def started_as_command() -> bool:
+    """Whether this process is the ``hedgedyn`` command (or ``python -m hedgedyn``)."""
+    argv = list(getattr(sys, "orig_argv", ()))
+    by_module = "-m" in argv[:-1] and argv[argv.index("-m") + 1] == "hedgedyn"
+    return by_module or os.path.basename(sys.argv[0] if sys.argv else "") == "hedgedyn"
+
+
+def exit_if_starting_command() -> None:
+    """In an ``except KeyboardInterrupt`` around the imports of the ``hedgedyn`` command
+    (importing takes about a second): one line on stderr and exit status 130, as anywhere
+    later in the command. Returns if this process is not the command (a script importing
+    hedgedyn): the caller re-raises the interrupt."""
+    if started_as_command():
+        sys.stderr.write("hedgedyn: interrupted while starting; nothing was written\n")
+        raise SystemExit(130) from None
 
 
 class CapturedStderr:

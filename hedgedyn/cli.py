@@ -62,7 +62,7 @@ from hedgedyn.studies.sweep import (
     run_sweep,
 )
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "main", "run"]
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):

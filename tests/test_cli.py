@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 import warnings
 from pathlib import Path
@@ -742,3 +743,43 @@ def test_item1_cli_error_after_an_interrupt_is_the_interrupt(monkeypatch, capsys
     monkeypatch.setattr(cli, "run_table1", swallowed)
     assert main(["table1", "--no-progress"]) == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+_IMPORT_CHILD = textwrap.dedent(
+    """
+    import importlib, sys
+    from importlib.abc import MetaPathFinder
+
+    module, which = sys.argv[1], sys.argv[2]
+
+    class CtrlC(MetaPathFinder):  # Ctrl-C exactly while the module named is being imported
+        def find_spec(self, name, path=None, target=None):
+            if name == module:
+                raise KeyboardInterrupt
+            return None
+
+    sys.argv = ["/usr/local/bin/hedgedyn" if which == "script" else "x.py", "table1"]
+    sys.meta_path.insert(0, CtrlC())
+    # what the console script does: import the entry point, call it
+    importlib.import_module("hedgedyn.__main__").run()
+    """
+)
+
+
+@pytest.mark.parametrize("module", ["casadi", "hedgedyn.plant", "hedgedyn.studies.sweep"])
+def test_item1_ctrl_c_while_the_command_imports_its_modules(module) -> None:
+    env = dict(os.environ, PYTHONPATH=str(Path(hd.__file__).parents[1]))
+    run = [sys.executable, "-c", _IMPORT_CHILD, module]
+    proc = subprocess.run([*run, "script"], capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert proc.stderr == "hedgedyn: interrupted while starting; nothing was written\n"
+    # a script importing hedgedyn gets the KeyboardInterrupt itself
+    proc = subprocess.run([*run, "library"], capture_output=True, text=True, env=env, timeout=60)
+    assert proc.stderr.rstrip().endswith("KeyboardInterrupt"), proc.stderr[-2000:]
+
+
+def test_item1_console_script_is_the_guarded_entry_point() -> None:
+    import tomllib
+
+    project = tomllib.loads((Path(hd.__file__).parents[1] / "pyproject.toml").read_text())
+    assert project["project"]["scripts"]["hedgedyn"] == "hedgedyn.__main__:run"
