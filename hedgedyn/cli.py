@@ -9,6 +9,7 @@ resume and exits with 130 (SIGTERM: 143).
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import os
 import signal
@@ -734,8 +735,11 @@ def run() -> NoReturn:
         signal.signal(sig, signal.SIG_IGN)
     if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
         # stop now: the interpreter's teardown (garbage-collecting CasADi's Functions and the
-        # compiled loops' caches) took 0.6-1.7 s after a sensitivity study's report; every
-        # output is written atomically and closed, the workers are stopped already
+        # compiled loops' caches) took 0.6-1.7 s after a sensitivity study's report. The exit
+        # handlers still run (multiprocessing releases the pool's semaphores, temporary
+        # folders go); every output is written atomically, the workers are stopped already.
+        with contextlib.suppress(Exception):
+            atexit._run_exitfuncs()
         with contextlib.suppress(Exception):
             sys.stdout.flush()
             sys.stderr.flush()
