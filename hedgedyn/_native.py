@@ -176,7 +176,10 @@ def exit_if_starting_command() -> None:
     later in the command. Returns if this process is not the command (a script importing
     hedgedyn): the caller re-raises the interrupt."""
     if started_as_command():
-        sys.stderr.write("hedgedyn: interrupted while starting; nothing was written\n")
+        sys.stderr.write(
+            "hedgedyn: interrupted while starting; nothing was written; run the same command "
+            "again to start over\n"
+        )
         raise SystemExit(130) from None
 
 

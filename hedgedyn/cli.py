@@ -687,7 +687,8 @@ def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
         line = exc.message.replace("sweep interrupted", what, 1)
         line = line.replace("run the same sweep again", "run the same command again")
     else:
-        line = f"{what}; {_KEPT.get(command) or 'nothing was kept'}"
+        kept = _KEPT.get(command) or "nothing was kept"
+        line = f"{what}; {kept}; run the same command again to start over"
     print(f"hedgedyn {command}: {line}", file=sys.stderr)
     return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
 

@@ -515,7 +515,8 @@ def test_item9_ctrl_c_and_sigterm_of_table1(monkeypatch, capsys) -> None:
     assert main(["table1", "--no-progress"]) == 130
     err = capsys.readouterr().err
     assert err.strip().splitlines() == [
-        "hedgedyn table1: interrupted; nothing was written (the outputs are written at the end)"
+        "hedgedyn table1: interrupted; nothing was written (the outputs are written at the end); "
+        "run the same command again to start over"
     ]
 
     def terminated(*args, **kwargs):
@@ -687,6 +688,7 @@ def _assert_clean_interrupt(code, err, late, sig, command, outputs) -> None:
     assert word in lines[-1], lines[-1]
     if command not in lines[-1]:  # only while the package was still being imported
         assert "while starting" in lines[-1], lines[-1]
+    assert "run the same command again" in lines[-1], lines[-1]  # how to resume
     # one second asked; 0.5 s of margin on a loaded two-core machine
     assert late < 1.5, (late, err[-500:])
     for path in outputs:
@@ -717,7 +719,7 @@ def test_item1_ctrl_c_and_sigterm_stop_sensitivity(tmp_path, offset, sig) -> Non
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("offset", [2.5, 4.0])
+@pytest.mark.parametrize("offset", [1.6, 2.3])
 def test_item1_ctrl_c_stops_sweep(tmp_path, offset) -> None:
     out = tmp_path / "sw.parquet"
     argv = ["sweep", "--controllers", "PID", "--families", "step", "--samples", "4"]
@@ -772,7 +774,10 @@ def test_item1_ctrl_c_while_the_command_imports_its_modules(module) -> None:
     run = [sys.executable, "-c", _IMPORT_CHILD, module]
     proc = subprocess.run([*run, "script"], capture_output=True, text=True, env=env, timeout=60)
     assert proc.returncode == 130, proc.stderr[-2000:]
-    assert proc.stderr == "hedgedyn: interrupted while starting; nothing was written\n"
+    assert proc.stderr == (
+        "hedgedyn: interrupted while starting; nothing was written; run the same command again "
+        "to start over\n"
+    )
     # a script importing hedgedyn gets the KeyboardInterrupt itself
     proc = subprocess.run([*run, "library"], capture_output=True, text=True, env=env, timeout=60)
     assert proc.stderr.rstrip().endswith("KeyboardInterrupt"), proc.stderr[-2000:]
