@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hedgedyn._checks import float_array
+from hedgedyn._native import interrupts_as_themselves
 from hedgedyn.errors import InputError, SimulationError
 from hedgedyn.simulation.grid import unpack_states, valid_prefix
 from hedgedyn.simulation.result import SimulationResult
@@ -15,6 +16,7 @@ from hedgedyn.simulation.result import SimulationResult
 __all__ = ["simulate_open_loop"]
 
 
+@interrupts_as_themselves
 def simulate_open_loop(
     plant: Any,
     t: ArrayLike,
