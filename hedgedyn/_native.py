@@ -204,46 +204,49 @@ def _sink() -> Any:
     return _SINK[pid]
 
 
-@contextlib.contextmanager
-def captured_stderr() -> Iterator[CapturedStderr]:
+class captured_stderr:  # noqa: N801 - used as a function: ``with captured_stderr() as err``
     """Redirect the process's file descriptor 2 into a temporary file around the body.
 
-    Yields a :class:`CapturedStderr` whose ``text`` holds, after the body, what was written
-    to the descriptor (C libraries' ``fprintf(stderr, ...)``) and to Python's ``sys.stderr``
-    (CasADi's messages go there; it is flushed first and swapped meanwhile). Nothing
-    reaches the real stderr; the caller decides what to do with it. Cheap enough to wrap every
-    sample of a run (five system calls: the file is reused). The descriptor is process-wide,
-    so only the main thread captures; in other threads the body runs with stderr as it is.
+    ``with captured_stderr() as err:`` gives a :class:`CapturedStderr` whose ``text`` holds,
+    after the body, what was written to the descriptor (C libraries' ``fprintf(stderr,
+    ...)``) and to Python's ``sys.stderr`` (CasADi's messages go there: it is flushed first and
+    swapped meanwhile, also when it is not descriptor 2, e.g. a notebook's or a test runner's).
+    Nothing reaches the real stderr; the caller decides what to do with it. Cheap enough to
+    wrap every sample of a run (four system calls; the file is reused). The descriptor is
+    process-wide, so only the main thread captures; in other threads the body runs with
+    stderr as it is.
     """
-    captured = CapturedStderr()
-    if threading.current_thread() is not threading.main_thread():
-        yield captured
-        return
-    with contextlib.suppress(Exception):
-        sys.stderr.flush()
-    try:
-        saved = os.dup(2)
-    except OSError:  # no descriptor 2 (a daemon): nothing to capture
-        yield captured
-        return
-    sink = _sink()
-    fd = sink.fileno()
-    # CasADi writes its messages (IDAS's among them) through Python's sys.stderr, whatever
-    # that is (a test runner's capture): swapped too
-    python_stderr, sys.stderr = sys.stderr, io.StringIO()
-    try:
-        os.dup2(fd, 2)
-        yield captured
-    finally:
-        said, sys.stderr = sys.stderr.getvalue(), python_stderr
-        os.dup2(saved, 2)
-        os.close(saved)
-        size = os.fstat(fd).st_size
+
+    __slots__ = ("_captured", "_python", "_saved")
+
+    def __enter__(self) -> CapturedStderr:
+        self._captured = CapturedStderr()
+        self._saved = -1
+        if threading.current_thread() is not threading.main_thread():
+            return self._captured
+        with contextlib.suppress(Exception):
+            sys.stderr.flush()
+        try:
+            self._saved = os.dup(2)
+        except OSError:  # no descriptor 2 (a daemon): nothing to capture
+            return self._captured
+        self._python, sys.stderr = sys.stderr, io.StringIO()
+        os.dup2(_sink().fileno(), 2)
+        return self._captured
+
+    def __exit__(self, *exc: object) -> None:
+        if self._saved < 0:
+            return
+        said, sys.stderr = sys.stderr.getvalue(), self._python  # type: ignore[attr-defined]
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        fd = _sink().fileno()
+        size = os.lseek(fd, 0, os.SEEK_CUR)  # the writes moved the shared offset from 0
         if size:
             said = os.pread(fd, size, 0).decode("utf-8", "replace") + said
             os.ftruncate(fd, 0)
             os.lseek(fd, 0, os.SEEK_SET)
-        captured.text = said
+        self._captured.text = said
 
 
 _IDAS_TIME = re.compile(r"\bAt t\s*=\s*([-+0-9.eE]+)")

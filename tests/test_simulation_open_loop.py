@@ -90,10 +90,12 @@ def test_failure_raises_or_returns_what_was_simulated(arm, start) -> None:
     t = np.arange(6) * DT
     u = np.tile(u0 + 5.0, (6, 1))
     opts = IdasOptions(max_num_steps=1, jit=False)
-    with raises(SimulationError, match="t = 0 s"):
+    # the time IDAS reached inside the first sample, and its words
+    with raises(SimulationError, match=r"t = [0-9.e+-]+ s: IDAS: mxstep steps") as info:
         simulate_open_loop(arm, t, u, x0=x0, options=opts)
+    assert 0 < info.value.time < DT
     res = simulate_open_loop(arm, t, u, x0=x0, options=opts, raise_on_failure=False)
-    assert not res.success and "t = 0 s" in res.message
+    assert not res.success and f"t = {info.value.time:g} s" in res.message
     assert res.t.shape == (1,) and res.x.shape == (1, 12)
 
 
