@@ -308,6 +308,7 @@ def evaluate_dense(
     try:
         run()
     except RuntimeError as exc:
+        check_interrupt()  # a Ctrl-C inside the solver is not its failure
         err = SolverError(f"{fn.name()} failed: {_solver_message(exc)}")
         try:  # where the solver stopped (IDAS: tcur) and what it wrote until then
             err.stats = dict(buf.stats())

@@ -31,6 +31,7 @@ stroke raise :class:`~hedgedyn.errors.SimulationError` with the first offending 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any, Literal
 
@@ -39,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense
+from hedgedyn._native import captured_stderr, idas_diagnostic
 from hedgedyn.control import DiscreteLaw
 from hedgedyn.errors import (
     BudgetError,
@@ -497,12 +499,15 @@ def _simulate_rk4(
         )
         sl = slice(k0, k0 + m)
         try:
-            xa_t, log_t = evaluate_dense(
-                loop, xa, t[None, sl], grid.r[sl].T, dist[:, sl], noise[:, sl], p_run
-            )
+            with captured_stderr() as err:  # IDAS's diagnostics (integrator="idas")
+                xa_t, log_t = evaluate_dense(
+                    loop, xa, t[None, sl], grid.r[sl].T, dist[:, sl], noise[:, sl], p_run
+                )
         except SolverError as exc:
             interrupts.check()
             msg = str(exc).split(" failed: ", 1)[-1]
+            said = idas_diagnostic(err.text)[1]
+            msg = f"IDAS: {said} ({msg})" if said else msg
             failure = SimulationError(
                 f"in the samples from t = {t[k0]:.6g} s to {t[k0 + m - 1]:.6g} s: {msg}",
                 float(t[max(k0 - 1, 0)]),
@@ -510,6 +515,8 @@ def _simulate_rk4(
             failure.__cause__ = exc
             break
         interrupts.check()
+        if err.text:
+            sys.stderr.write(err.text)  # a successful call's diagnostics are not ours to drop
         xa_parts.append(xa_t)
         log_parts.append(log_t)
         xa = xa_t[-1]

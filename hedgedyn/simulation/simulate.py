@@ -128,10 +128,14 @@ def simulate(
     hedgedyn.errors.UnsupportedControllerError
         If the controller lacks the form the engine needs.
     hedgedyn.errors.SimulationError
-        If the run fails and ``raise_on_failure`` is true (time and solver's message;
-        :class:`~hedgedyn.errors.BudgetError` for a budget used up).
+        If the run fails and ``raise_on_failure`` is true: the first sample that left physics
+        (:class:`~hedgedyn.errors.PhysicsError`; ``t = 0`` for an ``x0`` outside it), whatever
+        ``t_final``, or the time IDAS reached and its own words (SUNDIALS prints them to the
+        C-level stderr; they are captured and never reach the terminal), or
+        :class:`~hedgedyn.errors.BudgetError` for a budget used up.
     KeyboardInterrupt
-        On Ctrl-C (SIGINT), from every engine, as itself: never reported as a failed run.
+        On Ctrl-C (SIGINT), from every engine, as itself: never reported as a failed run, nor
+        as any other exception native code made of it.
     """
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
