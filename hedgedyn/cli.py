@@ -736,7 +736,7 @@ def run() -> NoReturn:
         signal.signal(sig, signal.SIG_IGN)
     if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
         # stop now: the interpreter's teardown (garbage-collecting CasADi's Functions and the
-        # compiled loops' caches) took 0.6-1.7 s after a sensitivity study's report. The exit
+        # compiled loops' caches) took 0.9-1.7 s after a sensitivity study's report. The exit
         # handlers still run (multiprocessing releases the pool's semaphores, temporary
         # folders go); every output is written atomically, the workers are stopped already.
         with contextlib.suppress(Exception):

@@ -24,8 +24,8 @@ default) every run is deterministic.
 Ctrl-C: CasADi checks for a signal inside IDAS's residual and turns the ``KeyboardInterrupt``
 into a solver failure ("the residual function failed unrecoverably"), which an engine would
 report as a :class:`~hedgedyn.errors.SimulationError` -- and ``except HedgedynError`` would
-swallow the user's Ctrl-C. Every engine runs inside :func:`interruptible` (defined in
-:mod:`hedgedyn._native`, re-exported here), which wraps the SIGINT (and a Python SIGTERM)
+swallow the user's Ctrl-C. Every engine runs inside :func:`hedgedyn._native.interruptible`,
+which wraps the SIGINT (and a Python SIGTERM)
 handler for the duration of a run: the handler records what it raised, and the engine re-raises
 exactly that (a :class:`KeyboardInterrupt`) instead of any failure that follows it. IDAS's
 diagnostics on the C-level stderr are captured around each call (none reach the terminal):
@@ -38,16 +38,12 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from hedgedyn._native import Interrupts, check_interrupt, interruptible
 from hedgedyn.errors import BudgetError, InputError, InputTypeError
 
 __all__ = [
     "DEFAULT_STEPS_PER_SAMPLE",
     "SEGMENT_TIME",
-    "Interrupts",
     "RunBudget",
-    "check_interrupt",
-    "interruptible",
 ]
 
 #: Default step budget per sample of a run (all engines): ``max_steps = 100 * K`` for ``K``

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense, map_rows, scratch_dir
-from hedgedyn._native import captured_stderr, idas_diagnostic
+from hedgedyn._native import Interrupts, captured_stderr, idas_diagnostic, interruptible
 from hedgedyn.control import ContinuousLaw
 from hedgedyn.errors import (
     BudgetError,
@@ -55,7 +55,7 @@ from hedgedyn.errors import (
     UnsupportedControllerError,
 )
 from hedgedyn.plant import IdasOptions, check_tolerance_length
-from hedgedyn.simulation.budget import SEGMENT_TIME, Interrupts, RunBudget, interruptible
+from hedgedyn.simulation.budget import SEGMENT_TIME, RunBudget
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,

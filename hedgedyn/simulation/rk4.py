@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense
-from hedgedyn._native import captured_stderr, idas_diagnostic
+from hedgedyn._native import Interrupts, captured_stderr, idas_diagnostic, interruptible
 from hedgedyn.control import DiscreteLaw
 from hedgedyn.errors import (
     BudgetError,
@@ -49,7 +49,7 @@ from hedgedyn.errors import (
     SolverError,
     UnsupportedControllerError,
 )
-from hedgedyn.simulation.budget import SEGMENT_TIME, Interrupts, RunBudget, interruptible
+from hedgedyn.simulation.budget import SEGMENT_TIME, RunBudget
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,

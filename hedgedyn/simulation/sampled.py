@@ -21,9 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
+from hedgedyn._native import Interrupts, interruptible
 from hedgedyn.control import Controller
 from hedgedyn.errors import BudgetError, InputError, SimulationError
-from hedgedyn.simulation.budget import Interrupts, RunBudget, interruptible
+from hedgedyn.simulation.budget import RunBudget
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
