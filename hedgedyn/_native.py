@@ -45,6 +45,7 @@ __all__ = [
     "idas_time",
     "interruptible",
     "interrupts_as_themselves",
+    "restore_stderr",
     "started_as_command",
 ]
 
@@ -142,6 +143,7 @@ def interruptible() -> Iterator[Interrupts]:
     finally:
         state.depth -= 1
         if outermost:
+            restore_stderr()  # a capture an interrupt cut short
             for sig, previous in reversed(saved):
                 signal.signal(sig, previous)
             state.pending = None
@@ -204,6 +206,25 @@ def _sink() -> Any:
     return _SINK[pid]
 
 
+#: The captures in force, innermost last: (saved descriptor 2, Python's sys.stderr).
+_CAPTURES: list[tuple[int, Any]] = []
+
+
+def restore_stderr() -> None:
+    """Undo every :func:`captured_stderr` still in force (innermost first).
+
+    A Ctrl-C can land between the statements of :func:`captured_stderr`'s set-up, before the
+    ``with`` block is entered (and its exit would run); :func:`interruptible` calls this on
+    leaving, so that the report of the interrupt reaches the real stderr.
+    """
+    while _CAPTURES:
+        saved, python = _CAPTURES[-1]
+        os.dup2(saved, 2)
+        sys.stderr = python
+        _CAPTURES.pop()
+        os.close(saved)
+
+
 class captured_stderr:  # noqa: N801 - used as a function: ``with captured_stderr() as err``
     """Redirect the process's file descriptor 2 into a temporary file around the body.
 
@@ -214,32 +235,42 @@ class captured_stderr:  # noqa: N801 - used as a function: ``with captured_stder
     Nothing reaches the real stderr; the caller decides what to do with it. Cheap enough to
     wrap every sample of a run (four system calls; the file is reused). The descriptor is
     process-wide, so only the main thread captures; in other threads the body runs with
-    stderr as it is.
+    stderr as it is. Each step is recorded before it is taken, so that an interrupt between
+    two of them is undone by :func:`restore_stderr`.
     """
 
-    __slots__ = ("_captured", "_python", "_saved")
+    __slots__ = ("_captured", "_depth")
 
     def __enter__(self) -> CapturedStderr:
         self._captured = CapturedStderr()
-        self._saved = -1
+        self._depth = -1
         if threading.current_thread() is not threading.main_thread():
             return self._captured
         with contextlib.suppress(Exception):
             sys.stderr.flush()
         try:
-            self._saved = os.dup(2)
+            saved = os.dup(2)
         except OSError:  # no descriptor 2 (a daemon): nothing to capture
             return self._captured
-        self._python, sys.stderr = sys.stderr, io.StringIO()
+        _CAPTURES.append((saved, sys.stderr))
+        self._depth = len(_CAPTURES)
+        sys.stderr = io.StringIO()
         os.dup2(_sink().fileno(), 2)
         return self._captured
 
     def __exit__(self, *exc: object) -> None:
-        if self._saved < 0:
-            return
-        said, sys.stderr = sys.stderr.getvalue(), self._python  # type: ignore[attr-defined]
-        os.dup2(self._saved, 2)
-        os.close(self._saved)
+        if self._depth < 0 or len(_CAPTURES) < self._depth:
+            return  # not captured, or undone already by restore_stderr
+        buffer = sys.stderr
+        said = buffer.getvalue() if isinstance(buffer, io.StringIO) else ""
+        while len(_CAPTURES) >= self._depth:  # this capture and any left inside it
+            saved, python = _CAPTURES[-1]
+            os.dup2(saved, 2)
+            sys.stderr = python
+            _CAPTURES.pop()
+            os.close(saved)
+        if self._depth > 1:
+            return  # nested: the outer capture reads the file
         fd = _sink().fileno()
         size = os.lseek(fd, 0, os.SEEK_CUR)  # the writes moved the shared offset from 0
         if size:

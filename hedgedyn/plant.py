@@ -450,6 +450,9 @@ class IdasSampler:
             # where IDAS stopped inside the sample (its diagnostics name it), else its start
             t_fail = t + reached if reached is not None and 0 <= reached <= self.dt else t
             raise SimulationError(message, t_fail) from exc
+        # IDAS may recover from the residual failure a Ctrl-C caused and succeed: the
+        # interrupt is raised here, not at the end of the run
+        check_interrupt()
         if err.text:
             sys.stderr.write(err.text)  # a successful call's diagnostics are not ours to drop
         xf = np.asarray(out["xf"], dtype=float).ravel()

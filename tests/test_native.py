@@ -167,3 +167,21 @@ def test_item1_keyboard_interrupt_propagates_from_compiler_tuning_training_studi
         assert out == "KeyboardInterrupt", (name, delay, out)
         assert late < 1.5, (name, delay, late)
     assert not list((tmp_path / "jit").glob("*.so")), "an interrupted compilation left a library"
+
+
+def test_an_interrupt_inside_the_capture_set_up_is_undone(monkeypatch, capfd) -> None:
+    # a Ctrl-C between the set-up's statements: the with block is never entered, its exit
+    # never runs; the interruptible context around it restores stderr (the report shows)
+    from hedgedyn import _native
+
+    real = sys.stderr
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_native, "_sink", interrupted)
+    with pytest.raises(KeyboardInterrupt), interruptible(), captured_stderr():
+        pass
+    assert sys.stderr is real and _native._CAPTURES == []
+    os.write(2, b"visible\n")
+    assert capfd.readouterr().err == "visible\n"

@@ -152,7 +152,7 @@ def test_consistent_initial_accelerations(arm, x0) -> None:
 
 _CHILD = textwrap.dedent(
     """
-    import json, os, signal, sys, threading
+    import json, os, signal, sys, threading, time
     import hedgedyn as hd
     from hedgedyn.plant import IdasOptions
     arm = hd.HydraulicArm.default()
@@ -165,6 +165,7 @@ _CHILD = textwrap.dedent(
     for delay in map(float, sys.argv[2:]):
         for raise_on_failure in (True, False):
             timer = threading.Timer(delay, os.kill, (os.getpid(), signal.SIGINT))
+            start = time.perf_counter()
             timer.start()
             try:
                 res = hd.simulate(arm, ctrl, ref, raise_on_failure=raise_on_failure, **kw)
@@ -173,8 +174,10 @@ _CHILD = textwrap.dedent(
                 out = "KeyboardInterrupt"
             except BaseException as exc:
                 out = type(exc).__name__ + ": " + str(exc)
+            timer.cancel()  # finished first: the test fails on "finished", not here
             timer.join()
-            print(json.dumps([delay, raise_on_failure, out]), flush=True)
+            late = time.perf_counter() - start - delay  # from the signal to the exception
+            print(json.dumps([delay, raise_on_failure, out, late]), flush=True)
     """
 )
 
@@ -183,7 +186,7 @@ _CHILD = textwrap.dedent(
 @pytest.mark.parametrize("engine", ENGINES)
 def test_ctrl_c_surfaces_as_keyboard_interrupt(engine) -> None:
     # a real process, SIGINT at several offsets into a run (inside IDAS, between segments)
-    delays = ["0.005", "0.02", "0.05"]
+    delays = ["0.005", "0.02", "0.05"] + (["0.1", "0.2", "0.35"] if engine == "sampled" else [])
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD, engine, *delays],
         capture_output=True,
@@ -194,5 +197,8 @@ def test_ctrl_c_surfaces_as_keyboard_interrupt(engine) -> None:
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = [json.loads(line) for line in proc.stdout.splitlines()]
     assert len(rows) == 2 * len(delays)
-    for delay, raise_on_failure, out in rows:
+    for delay, raise_on_failure, out, late in rows:
         assert out == "KeyboardInterrupt", (delay, raise_on_failure, out)
+        # at once, not when the run ends: IDAS may recover from the residual failure the
+        # signal caused, and the run goes on unless the engine checks after every call
+        assert late < 0.5, (delay, raise_on_failure, late)

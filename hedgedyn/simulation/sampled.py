@@ -239,6 +239,7 @@ def _simulate_sampled(
             interrupts.check()
             failure, last = exc, k
             break
+        interrupts.check()  # a Ctrl-C that IDAS (or the controller's solver) recovered from
 
     # the first failure: a sample that left physics before the integrator's failure
     keep, bad = valid_prefix(plant, t, xs, last, raise_on_failure)
