@@ -36,6 +36,7 @@ from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 __all__ = [
+    "STARTING_INTERRUPTED",
     "CapturedStderr",
     "Interrupts",
     "captured_stderr",
@@ -165,6 +166,13 @@ def interrupts_as_themselves(function: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+#: The line of a ``hedgedyn`` command interrupted before it started its work.
+STARTING_INTERRUPTED = (
+    "hedgedyn: interrupted while starting; nothing was written; run the same command again "
+    "to start over"
+)
+
+
 def started_as_command() -> bool:
     """Whether this process is the ``hedgedyn`` command (or ``python -m hedgedyn``)."""
     argv = list(getattr(sys, "orig_argv", ()))
@@ -178,10 +186,7 @@ def exit_if_starting_command() -> None:
     later in the command. Returns if this process is not the command (a script importing
     hedgedyn): the caller re-raises the interrupt."""
     if started_as_command():
-        sys.stderr.write(
-            "hedgedyn: interrupted while starting; nothing was written; run the same command "
-            "again to start over\n"
-        )
+        sys.stderr.write(STARTING_INTERRUPTED + "\n")
         raise SystemExit(130) from None
 
 

@@ -24,7 +24,7 @@ from threadpoolctl import threadpool_limits
 
 from hedgedyn._io import check_output_dir, check_output_path, json_text
 from hedgedyn._io import write_json as write_json_file
-from hedgedyn._native import interruptible
+from hedgedyn._native import STARTING_INTERRUPTED, interruptible
 from hedgedyn._version import __version__
 from hedgedyn.control.anfis_pid import OUTPUTS, SOURCES, TrainSettings
 from hedgedyn.errors import HedgedynError, InputError
@@ -729,8 +729,8 @@ def run() -> NoReturn:
     """
     try:
         code = main()
-    except KeyboardInterrupt:
-        print("hedgedyn: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # before main's own handling (building the parser)
+        print(STARTING_INTERRUPTED, file=sys.stderr)
         code = 128 + signal.SIGINT
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)

@@ -689,8 +689,9 @@ def _assert_clean_interrupt(code, err, late, sig, command, outputs) -> None:
     if command not in lines[-1]:  # only while the package was still being imported
         assert "while starting" in lines[-1], lines[-1]
     assert "run the same command again" in lines[-1], lines[-1]  # how to resume
-    # one second asked; 0.5 s of margin on a loaded two-core machine
-    assert late < 1.5, (late, err[-500:])
+    # one second asked; typically 0.01-0.04 s. A single long C call (building an integrator,
+    # generating C) is not interrupted in its middle: 1.6 s was seen once on a loaded machine
+    assert late < 2.0, (late, err[-500:])
     for path in outputs:
         assert not path.exists(), f"{path} was written by an interrupted run"
 

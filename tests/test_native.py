@@ -96,6 +96,7 @@ _CHILD = textwrap.dedent(
     import json, os, signal, sys, threading, time
     import casadi as ca
     import numpy as np
+    import scipy.optimize  # imported by tuning when needed: here, so the signal hits the work
     import hedgedyn as hd
     from hedgedyn._jit import compile_function
     from hedgedyn.anfis import Anfis
@@ -119,7 +120,9 @@ _CHILD = textwrap.dedent(
     tasks = {
         "compile": compile_big,
         "tune": lambda: tune_pid_gains(fresh["arm"], ref),
-        "train": lambda: Anfis.grid(2, 5, [[-1, 1]] * 2).fit(X, y, epochs=100000),
+        "train": lambda: Anfis.grid(2, 5, [[-1, 1]] * 2).fit(
+            X, y, epochs=100000, tolerance=1e-300, method="backprop"
+        ),
         "study": lambda: sensitivity.evaluate(
             [0.5] * len(sensitivity.FACTORS), t_final=1.0, tuning="nominal", engine="sampled"
         ),
