@@ -20,15 +20,23 @@ The names a user needs first::
 All quantities are SI (m, rad, s, kg, N, Pa, m^3/s, V).
 """
 
-from hedgedyn import paper
-from hedgedyn._resources import urdf_path
-from hedgedyn._version import __version__
-from hedgedyn.anfis import Anfis
-from hedgedyn.errors import HedgedynError, InputError, SimulationError
-from hedgedyn.fmu import export_fmu
-from hedgedyn.fuzzy import read_fis, write_fis
-from hedgedyn.plant import HydraulicArm
-from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
+from hedgedyn._native import exit_if_starting_command as _exit_if_starting_command
+
+try:
+    from hedgedyn import paper
+    from hedgedyn._resources import urdf_path
+    from hedgedyn._version import __version__
+    from hedgedyn.anfis import Anfis
+    from hedgedyn.errors import HedgedynError, InputError, SimulationError
+    from hedgedyn.fmu import export_fmu
+    from hedgedyn.fuzzy import read_fis, write_fis
+    from hedgedyn.plant import HydraulicArm
+    from hedgedyn.simulation import SimulationResult, simulate, simulate_open_loop
+except KeyboardInterrupt:
+    # Ctrl-C while the command starts: one line and 130; a script importing hedgedyn gets
+    # the interrupt
+    _exit_if_starting_command()
+    raise
 
 __all__ = [
     "Anfis",

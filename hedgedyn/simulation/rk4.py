@@ -34,6 +34,7 @@ stroke raise :class:`~hedgedyn.errors.SimulationError` with the first offending 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any, Literal
 
@@ -42,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hedgedyn._jit import c_compiler, compile_function, evaluate_dense
+from hedgedyn._native import Interrupts, captured_stderr, idas_diagnostic, interruptible
 from hedgedyn.control import DiscreteLaw
 from hedgedyn.errors import (
     BudgetError,
@@ -50,7 +52,7 @@ from hedgedyn.errors import (
     SolverError,
     UnsupportedControllerError,
 )
-from hedgedyn.simulation.budget import SEGMENT_TIME, Interrupts, RunBudget, interruptible
+from hedgedyn.simulation.budget import SEGMENT_TIME, RunBudget
 from hedgedyn.simulation.grid import (
     disturbance_samples,
     first_failure,
@@ -559,12 +561,15 @@ def _simulate_rk4(
         )
         sl = slice(k0, k0 + m)
         try:
-            xa_t, log_t = evaluate_dense(
-                loop, xa, t[None, sl], grid.r[sl].T, dist[:, sl], noise[:, sl], p_run
-            )
+            with captured_stderr() as err:  # IDAS's diagnostics (integrator="idas")
+                xa_t, log_t = evaluate_dense(
+                    loop, xa, t[None, sl], grid.r[sl].T, dist[:, sl], noise[:, sl], p_run
+                )
         except SolverError as exc:
             interrupts.check()
             msg = str(exc).split(" failed: ", 1)[-1]
+            said = idas_diagnostic(err.text)[1]
+            msg = f"IDAS: {said} ({msg})" if said else msg
             failure = SimulationError(
                 f"in the samples from t = {t[k0]:.6g} s to {t[k0 + m - 1]:.6g} s: {msg}",
                 float(t[max(k0 - 1, 0)]),
@@ -572,6 +577,8 @@ def _simulate_rk4(
             failure.__cause__ = exc
             break
         interrupts.check()
+        if err.text:
+            sys.stderr.write(err.text)  # a successful call's diagnostics are not ours to drop
         xa_parts.append(xa_t)
         log_parts.append(log_t)
         xa = xa_t[-1]

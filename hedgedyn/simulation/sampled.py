@@ -21,11 +21,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
+from hedgedyn._native import Interrupts, interruptible
 from hedgedyn.control import Controller
 from hedgedyn.errors import BudgetError, InputError, SimulationError
-from hedgedyn.simulation.budget import Interrupts, RunBudget, interruptible
+from hedgedyn.simulation.budget import RunBudget
 from hedgedyn.simulation.grid import (
     disturbance_samples,
+    first_failure,
     prepare_run,
     unpack_states,
     valid_prefix,
@@ -203,6 +205,8 @@ def _simulate_sampled(
 
     failure: SimulationError | None = None
     last = n_steps
+    # x0 itself may leave physics: then it is the first failure, and IDAS is not asked
+    start_bad = first_failure(plant, t[:1], x[None, :]) is not None
     budget.start()
     for k in iterator:
         xs[k] = x
@@ -222,6 +226,9 @@ def _simulate_sampled(
             logs[key][k] = val
         if k == n_steps:
             continue  # the last input is computed and logged, not applied (the bar completes)
+        if start_bad:
+            last = 0
+            break
         why = budget.exceeded(int(sampler.stats().get("nsteps", 0))) if k else None
         if why is not None:
             failure, last = BudgetError(why, tk), k
@@ -232,6 +239,7 @@ def _simulate_sampled(
             interrupts.check()
             failure, last = exc, k
             break
+        interrupts.check()  # a Ctrl-C that IDAS (or the controller's solver) recovered from
 
     # the first failure: a sample that left physics before the integrator's failure
     keep, bad = valid_prefix(plant, t, xs, last, raise_on_failure)

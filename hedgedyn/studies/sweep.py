@@ -63,6 +63,7 @@ from hedgedyn._io import (
     make_output_dir,
     write_text,
 )
+from hedgedyn._native import check_interrupt, interrupts_as_themselves
 from hedgedyn.errors import (
     DataNotFoundError,
     InputError,
@@ -491,6 +492,7 @@ def _empty_metrics() -> dict[str, Any]:
     return {f"{m}_{j + 1}": None for m in _METRICS for j in range(_N_JOINTS)}
 
 
+@interrupts_as_themselves
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run one spec and return its table row; an ``Exception`` becomes a failed row.
 
@@ -539,6 +541,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         else:
             row.update(_empty_metrics(), success=False, error=f"SimulationError: {res.message}")
     except Exception as exc:  # a failed run is a result, not the end of the sweep
+        check_interrupt()  # a Ctrl-C that native code made an exception of
         row.setdefault("t_end", None)
         row.setdefault("idas_steps", None)
         row.update(_empty_metrics(), success=False, error=f"{type(exc).__name__}: {exc}")
@@ -704,6 +707,7 @@ def _run_inprocess(todo: Sequence[RunSpec], runner: Callable, done: Callable) ->
         try:
             row = runner(spec)
         except Exception as exc:  # as the other backends: recorded, not fatal
+            check_interrupt()  # a Ctrl-C that native code made an exception of
             row = _failed_row(spec, exc)
         done(spec, row)
 
@@ -751,6 +755,7 @@ def _failed_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
     }
 
 
+@interrupts_as_themselves
 def run_sweep(
     specs: Sequence[RunSpec],
     out: str | Path | None = None,
