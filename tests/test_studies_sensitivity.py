@@ -184,6 +184,22 @@ def test_nominal_design_evaluation() -> None:
     assert np.all(y[12:] > 0) and np.all(y[12:] < 5)
 
 
+def test_a_failed_evaluation_is_nan_with_a_readable_warning(monkeypatch) -> None:
+    # a run that leaves physics: the sample's outputs are NaN (dropped by the analysis) and the
+    # warning names the quantiles as plain numbers (no numpy reprs) and the run's message
+    def leaves_physics(*args, **kwargs):
+        raise hd.errors.PhysicsError("joint 2: load pressure beyond the supply", 9.827)
+
+    monkeypatch.setattr(sens, "simulate", leaves_physics)
+    u = np.linspace(0.0, 1.0, len(sens.FACTORS))
+    with pytest.warns(hd.errors.HedgedynWarning) as record:
+        y = sens.evaluate(u, t_final=0.2, tuning="nominal", engine="rk4")
+    assert y.shape == (len(sens.OUTPUTS),) and np.all(np.isnan(y))
+    text = str(record[0].message)
+    assert text.startswith("sensitivity sample [0, 0.09091, ") and "np.float64" not in text
+    assert "load pressure beyond the supply" in text
+
+
 # ---------------------------------------------------------------------------- issue 21, item 10
 def test_item10_the_report_fits_a_100_column_terminal() -> None:
     res, _, _ = sens.morris_screening(8, factors=FACTORS, run=_linear, seed=1)

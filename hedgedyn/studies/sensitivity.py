@@ -343,7 +343,8 @@ def evaluate(
                 mae[name] = res.metrics().mae
     except Exception as exc:  # a failed evaluation is a result (NaN), not the end of the study
         check_interrupt()  # a Ctrl-C that native code made an exception of
-        warnings.warn(f"sensitivity sample {list(u)} failed: {exc}", HedgedynWarning, stacklevel=2)
+        sample = "[" + ", ".join(f"{float(v):.4g}" for v in u) + "]"  # no np.float64 reprs
+        warnings.warn(f"sensitivity sample {sample} failed: {exc}", HedgedynWarning, stacklevel=2)
         return out
     vals = [mae[c] for c in paper.CONTROLLERS]
     vals += [mae["ANFIS-PID"] / mae["PID"], mae["FPID"] / mae["PID"]]
