@@ -159,7 +159,6 @@ class Actuator:
 
     __slots__ = (
         "_fn",
-        "_stroke_on_grid",
         "cylinder_model",
         "effective_area",
         "kind",
@@ -259,10 +258,7 @@ class Actuator:
                 y_lo, y_hi = self._length_expr(p.theta_min), self._length_expr(p.theta_max)
                 self.stroke_ends = (ca.fmin(y_lo, y_hi), ca.fmax(y_lo, y_hi))
         else:
-            self._check_range()
-            if isinstance(p, CylinderParams):  # y at theta_min and theta_max (the grid's ends)
-                ends = self._stroke_on_grid
-                self.stroke_ends = (min(ends), max(ends))
+            self._check_range()  # the orientation and, for a cylinder, the stroke ends
             # the rest on first use: a plant of a parametric structure simulates through the
             # structure's functions, and a study builds one actuator set per plant
             self._fn.pending = True
@@ -374,6 +370,8 @@ class Actuator:
         return 2 if self.cylinder_model == "two-chamber" else 1
 
     def _check_range(self) -> None:
+        """J keeps one sign over the joint's range (its sign is the orientation); the stroke
+        ends are y at theta_min and theta_max, the grid's ends."""
         p = self.params
         if not isinstance(p, CylinderParams):
             return
@@ -381,7 +379,8 @@ class Actuator:
         geometry = (p.mount_distance_1, p.mount_distance_2, p.mount_offset)
         y, J = _mount_on_grid()(grid.reshape(1, -1), *geometry)
         J = np.asarray(J, dtype=float).ravel()
-        self._stroke_on_grid = (float(np.asarray(y)[0, 0]), float(np.asarray(y)[0, -1]))
+        ends = (float(np.asarray(y)[0, 0]), float(np.asarray(y)[0, -1]))
+        self.stroke_ends = (min(ends), max(ends))
         sign = np.sign(J)
         if np.any(sign == 0) or np.any(sign != sign[0]):
             i = int(np.argmin(np.abs(J)))
